@@ -1,0 +1,149 @@
+"""How fast quadpilot flies, against a baseline measured in the same run.
+
+    python benchmarks/bench_speed.py            # the full figures (about a minute)
+    python benchmarks/bench_speed.py --quick    # shorter flights, the same lines
+
+Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at dt = 1 ms, the same
+flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
+way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio, and
+the compile time of a first call and the start time with the cache warm.  Numbers, never pass/fail:
+this machine is shared and noisy, so each timing is the best of several repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from collections.abc import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import quadpilot as qp
+from quadpilot.core import params as P
+from quadpilot.core.dynamics import derivatives
+from quadpilot.simulation import pack_params
+
+DT = 0.001
+
+
+def best_of(repeats: int, run: Callable[[], object]) -> float:
+    """The shortest wall time of ``repeats`` runs, s."""
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - started)
+    return min(times)
+
+
+def flight_runner(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.ndarray,
+                  schedule: np.ndarray) -> Callable[[], qp.Flight]:
+    """A call that flies the whole ``schedule`` open-loop."""
+    seconds = schedule.shape[0] * DT
+    return lambda: qp.open_loop(vehicle, state0, schedule, seconds, environment=environment)
+
+
+def rotor_schedule(vehicle: qp.Vehicle, environment: qp.Environment, seconds: float) -> np.ndarray:
+    """Hover with cosine-modulated pitch and roll torques: a busy flight whose attitude stays
+    bounded (a cosine torque gives a bounded angle), so it runs for any length without diverging."""
+    t = np.arange(round(seconds / DT)) * DT
+    hover_squared = vehicle.hover_rotor_speed(environment, 10.0) ** 2
+    pitch = 0.01 * hover_squared * np.cos(2 * np.pi * 0.5 * t)
+    roll = 0.01 * hover_squared * np.cos(2 * np.pi * 0.3 * t)
+    squares = np.column_stack(
+        [hover_squared + pitch, hover_squared - roll, hover_squared - pitch, hover_squared + roll]
+    )
+    return np.asarray(np.sqrt(squares))
+
+
+def scipy_baseline(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.ndarray,
+                   schedule: np.ndarray) -> np.ndarray:
+    """The same flight with solve_ivp (RK45) once per step, rotor speeds held over the step."""
+    params = pack_params(vehicle, environment)
+    state = np.concatenate([state0, schedule[0]])
+    command = np.empty(4)
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        out = np.empty(16)
+        derivatives(y, command, params, out)
+        return out
+
+    for i in range(schedule.shape[0]):
+        command[:] = np.clip(schedule[i], params[P.ROTOR_SPEED_MIN], params[P.ROTOR_SPEED_MAX])
+        solution = solve_ivp(rhs, (i * DT, (i + 1) * DT), state, method="RK45", rtol=1e-9,
+                             atol=1e-9)
+        state = solution.y[:, -1]
+    return np.asarray(state[:12])
+
+
+def start_times() -> tuple[float, float]:
+    """Wall time of importing quadpilot and flying 1 s, with an empty and with a warm cache."""
+    script = textwrap.dedent(
+        """
+        import time
+        started = time.perf_counter()
+        import numpy as np
+        import quadpilot as qp
+        vehicle = qp.Vehicle.preset("luukkonen2011")
+        qp.open_loop(vehicle, np.zeros(12), [vehicle.hover_rotor_speed()] * 4, 1.0)
+        print(time.perf_counter() - started)
+        """
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        runs = [
+            float(subprocess.run([sys.executable, "-c", script], env=env, check=True,
+                                 capture_output=True, text=True).stdout)
+            for _ in range(3)
+        ]
+    return runs[0], min(runs[1:])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter flights, fewer repeats")
+    args = parser.parse_args()
+    seconds, baseline_seconds, repeats = (6.0, 1.0, 3) if args.quick else (60.0, 60.0, 5)
+
+    cold, warm = start_times()
+    print(f"first call, empty cache (import + compile + 1 s flight): {cold:8.2f} s")
+    print(f"start with the cache warm (import + 1 s flight):         {warm:8.2f} s")
+
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    state0 = np.zeros(12)
+    state0[2] = -10.0
+    steps = round(seconds / DT)
+    for atmosphere in ("coesa76", "none"):
+        environment = qp.Environment(atmosphere=atmosphere)
+        schedule = rotor_schedule(vehicle, environment, seconds)
+        qp.open_loop(vehicle, state0, schedule[:10], 10 * DT, environment=environment)  # warm-up
+        compiled = best_of(repeats, flight_runner(vehicle, environment, state0, schedule))
+        print(f"compiled RK4 loop, {seconds:g} s flight, atmosphere={atmosphere:8s}"
+              f" {steps / compiled:12,.0f} steps/s  ({seconds / compiled:,.0f}x real time)")
+
+    environment = qp.Environment(atmosphere="coesa76")
+    schedule = rotor_schedule(vehicle, environment, seconds)
+    baseline_steps = round(baseline_seconds / DT)
+    scipy_baseline(vehicle, environment, state0, schedule[:10])  # warm-up: scipy and the rhs
+    started = time.perf_counter()
+    final = scipy_baseline(vehicle, environment, state0, schedule[:baseline_steps])
+    baseline = time.perf_counter() - started
+    flight = qp.open_loop(vehicle, state0, schedule[:baseline_steps], baseline_seconds,
+                          environment=environment)
+    compiled = best_of(repeats, flight_runner(vehicle, environment, state0,
+                                              schedule[:baseline_steps]))
+    print(f"scipy solve_ivp per step (RK45), {baseline_seconds:g} s flight, coesa76"
+          f" {baseline_steps / baseline:12,.0f} steps/s  ({baseline_seconds / baseline:,.1f}x"
+          " real time)")
+    print(f"compiled / solve_ivp on that flight: {baseline / compiled:,.0f}x faster; final states"
+          f" differ by {np.abs(flight.states[-1] - final).max():.1e}")
+
+
+if __name__ == "__main__":
+    main()

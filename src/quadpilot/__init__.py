@@ -1,0 +1,30 @@
+"""quadpilot: a fast 6-DOF quadrotor simulator and autopilot.
+
+The model follows "Trajectory Tracking and Hurdle Avoidance for an Autonomous Quadrotor UAV":
+NED inertial frame, FRD body frame, state ``[x, y, z, u, v, w, p, q, r, roll, pitch, yaw]``,
+plus-configuration rotors, the US Standard Atmosphere 1976.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from quadpilot.environment import Environment
+from quadpilot.errors import FlightDiverged, InputError, QuadpilotError
+from quadpilot.flight import Flight
+from quadpilot.simulation import open_loop
+from quadpilot.vehicle import Vehicle
+
+try:
+    __version__ = version("quadpilot")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "Environment",
+    "Flight",
+    "FlightDiverged",
+    "InputError",
+    "QuadpilotError",
+    "Vehicle",
+    "__version__",
+    "open_loop",
+]

@@ -1,0 +1,128 @@
+"""The 6-DOF rigid-body model of ARCHITECTURE §1 (paper eqs. 2–8) and the rotor model around it.
+
+Frames: inertial NED (x north, y east, z down), body FRD (x forward, y right, z down).  The state
+is described in :mod:`quadpilot.core.state`.  Everything here works on plain floats and
+preallocated arrays: no temporaries are created per call.
+"""
+
+import math
+
+import numpy as np
+
+from quadpilot.core import params as P
+from quadpilot.core._jit import jit
+from quadpilot.core.atmosphere import SEA_LEVEL_DENSITY, density
+from quadpilot.core.mixer import inputs_from_squared_speeds
+
+
+@jit
+def rigid_body_derivatives(
+    state: np.ndarray,
+    u1: float,
+    u2: float,
+    u3: float,
+    u4: float,
+    mass: float,
+    ixx: float,
+    iyy: float,
+    izz: float,
+    gravity: float,
+    out: np.ndarray,
+) -> None:
+    """Write d/dt of the 12 rigid-body states into ``out[0:12]``; u1 thrust, u2..u4 torques."""
+    u = state[3]
+    v = state[4]
+    w = state[5]
+    p = state[6]
+    q = state[7]
+    r = state[8]
+    sin_roll = math.sin(state[9])
+    cos_roll = math.cos(state[9])
+    sin_pitch = math.sin(state[10])
+    cos_pitch = math.cos(state[10])
+    sin_yaw = math.sin(state[11])
+    cos_yaw = math.cos(state[11])
+
+    # eq. 3: ṗ = R·[u v w]ᵀ with R = Rz(ψ)·Ry(θ)·Rx(φ), body to NED
+    out[0] = (
+        cos_pitch * cos_yaw * u
+        + (sin_roll * sin_pitch * cos_yaw - cos_roll * sin_yaw) * v
+        + (cos_roll * sin_pitch * cos_yaw + sin_roll * sin_yaw) * w
+    )
+    out[1] = (
+        cos_pitch * sin_yaw * u
+        + (sin_roll * sin_pitch * sin_yaw + cos_roll * cos_yaw) * v
+        + (cos_roll * sin_pitch * sin_yaw - sin_roll * cos_yaw) * w
+    )
+    out[2] = -sin_pitch * u + sin_roll * cos_pitch * v + cos_roll * cos_pitch * w
+
+    # eq. 5: translation in the body frame, thrust along −z body
+    out[3] = r * v - q * w - gravity * sin_pitch
+    out[4] = p * w - r * u + gravity * cos_pitch * sin_roll
+    out[5] = q * u - p * v + gravity * cos_pitch * cos_roll - u1 / mass
+
+    # eq. 7 with the diagonal inertia of eq. 8
+    out[6] = (u2 - (izz - iyy) * q * r) / ixx
+    out[7] = (u3 - (ixx - izz) * r * p) / iyy
+    out[8] = (u4 - (iyy - ixx) * p * q) / izz
+
+    # eq. 2: Euler rates, singular at θ = ±90°
+    body_zy = q * sin_roll + r * cos_roll
+    out[9] = p + body_zy * sin_pitch / cos_pitch
+    out[10] = q * cos_roll - r * sin_roll
+    out[11] = body_zy / cos_pitch
+
+
+@jit
+def density_ratio(params: np.ndarray, z: float) -> float:
+    """ρ(h)/ρ0 at NED height ``z``; 1 when the environment has no atmosphere model."""
+    if params[P.ATMOSPHERE] == P.ATMOSPHERE_NONE:
+        return 1.0
+    return density(params[P.ORIGIN_ALTITUDE] - z) / SEA_LEVEL_DENSITY
+
+
+@jit
+def derivatives(state: np.ndarray, rotor_command: np.ndarray, params: np.ndarray,
+                out: np.ndarray) -> None:
+    """Write d/dt of the full 16-entry state (rigid body + rotor speeds) into ``out``.
+
+    ``rotor_command`` holds the commanded rotor speeds (rad/s), already clipped to the rotor limits.
+    With a motor time constant τ > 0 the rotor speeds are states that follow the command,
+    ``Ω̇ = (Ω_cmd − Ω)/τ``; with τ = 0 they are the command itself.
+    """
+    tau = params[P.MOTOR_TIME_CONSTANT]
+    if tau > 0.0:
+        omega1 = state[12]
+        omega2 = state[13]
+        omega3 = state[14]
+        omega4 = state[15]
+        out[12] = (rotor_command[0] - omega1) / tau
+        out[13] = (rotor_command[1] - omega2) / tau
+        out[14] = (rotor_command[2] - omega3) / tau
+        out[15] = (rotor_command[3] - omega4) / tau
+    else:
+        omega1 = rotor_command[0]
+        omega2 = rotor_command[1]
+        omega3 = rotor_command[2]
+        omega4 = rotor_command[3]
+        out[12] = 0.0
+        out[13] = 0.0
+        out[14] = 0.0
+        out[15] = 0.0
+
+    # b(h) = b0 ρ(h)/ρ0 and d(h) = d0 ρ(h)/ρ0
+    ratio = density_ratio(params, state[2])
+    u1, u2, u3, u4 = inputs_from_squared_speeds(
+        omega1 * omega1,
+        omega2 * omega2,
+        omega3 * omega3,
+        omega4 * omega4,
+        params[P.THRUST_COEFFICIENT] * ratio,
+        params[P.ARM_LENGTH],
+        params[P.DRAG_COEFFICIENT] * ratio,
+    )
+    rigid_body_derivatives(
+        state, u1, u2, u3, u4,
+        params[P.MASS], params[P.IXX], params[P.IYY], params[P.IZZ], params[P.GRAVITY],
+        out,
+    )

@@ -1,0 +1,72 @@
+"""Writing files so that nothing is lost or half-written.
+
+A file is written to a temporary name in its own folder and renamed into place only when complete,
+so a reader (or a crash) never sees part of it.  An output folder is built as a hidden sibling and
+swapped in whole at the end.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from quadpilot.errors import InputError
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
+    """Call ``write(temporary_path)`` and move the result to ``path`` only if it succeeded."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part",
+                                         dir=target.parent)
+    os.close(handle)
+    temporary_path = Path(temporary)
+    try:
+        write(temporary_path)
+        temporary_path.chmod(0o666 & ~_umask())  # mkstemp makes it private; give the usual mode
+        os.replace(temporary_path, target)
+    except BaseException:
+        temporary_path.unlink(missing_ok=True)
+        raise
+    return target
+
+
+@contextlib.contextmanager
+def staged_directory(path: str | os.PathLike[str], force: bool = False) -> Iterator[Path]:
+    """Yield an empty folder to write into; on success it replaces ``path`` whole.
+
+    An existing, non-empty ``path`` is refused unless ``force`` is true, in which case it is
+    replaced (never mixed with the new files).  If the body raises, nothing at ``path`` changes.
+    """
+    target = Path(path)
+    if target.exists() and not target.is_dir():
+        raise InputError(f"{target}: output path exists and is not a folder")
+    if target.is_dir() and any(target.iterdir()) and not force:
+        raise InputError(f"{target}: output folder exists and is not empty (pass --force to "
+                         "replace it)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent))
+    try:
+        staging.chmod(0o777 & ~_umask())
+        yield staging
+        if target.exists():
+            retired = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old",
+                                            dir=target.parent))
+            os.replace(target, retired / target.name)
+            os.replace(staging, target)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise

@@ -1,0 +1,146 @@
+"""Vehicle parameters: a typed, validated description of one plus-configuration quadrotor."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Self
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from quadpilot.core.atmosphere import SEA_LEVEL_DENSITY, STANDARD_GRAVITY
+
+Positive = Annotated[float, Field(gt=0.0)]
+
+# Rotor speeds are quoted in rad/s everywhere; some sources give coefficients per RPM².
+RPM = 2.0 * math.pi / 60.0  # rad/s per revolution per minute
+
+
+def _rotor_speed_for_thrust_to_weight(ratio: float, mass: float, thrust_coefficient: float
+                                      ) -> float:
+    """The rotor speed at which four rotors lift ``ratio`` times the weight at sea level."""
+    return math.sqrt(ratio * mass * STANDARD_GRAVITY / (4.0 * thrust_coefficient))
+
+
+class Vehicle(BaseModel):
+    """Physical parameters of a plus-configuration quadrotor, in SI units.
+
+    Rotor 1 is at the front (+x body), 2 on the right, 3 at the back, 4 on the left.  The thrust and
+    drag-torque coefficients are sea-level values; the environment scales them with air density.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    mass: Positive = Field(description="m, total mass, kg")
+    arm_length: Positive = Field(description="l, centre of mass to rotor axis, m")
+    thrust_coefficient: Positive = Field(description="b, rotor thrust per Ω², N·s²")
+    drag_coefficient: Positive = Field(description="d, rotor drag torque per Ω², N·m·s²")
+    inertia: tuple[Positive, Positive, Positive] = Field(
+        description="principal moments of inertia (Ixx, Iyy, Izz), kg·m²"
+    )
+    rotor_speed_min: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="lowest rotor speed, rad/s"
+    )
+    rotor_speed_max: Positive | None = Field(
+        default=None, description="highest rotor speed, rad/s; None means unlimited"
+    )
+    motor_time_constant: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="first-order motor lag, s; 0 = rotors reach the command at once"
+    )
+
+    @model_validator(mode="after")
+    def _physically_possible(self) -> Self:
+        if self.rotor_speed_max is not None and self.rotor_speed_min > self.rotor_speed_max:
+            raise ValueError(
+                f"rotor_speed_min ({self.rotor_speed_min} rad/s) is above "
+                f"rotor_speed_max ({self.rotor_speed_max} rad/s)"
+            )
+        ixx, iyy, izz = self.inertia
+        # Principal moments of a real rigid body obey the triangle inequality.
+        if ixx + iyy < izz or iyy + izz < ixx or izz + ixx < iyy:
+            raise ValueError(
+                f"inertia {self.inertia} is not a rigid body's: each principal moment must be at "
+                "most the sum of the other two"
+            )
+        return self
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> Vehicle:
+        """A named vehicle from :data:`PRESETS`, with any fields replaced by ``overrides``."""
+        try:
+            fields = PRESETS[name]["fields"]
+        except KeyError:
+            known = ", ".join(sorted(PRESETS))
+            raise ValueError(f"unknown vehicle preset {name!r} (known: {known})") from None
+        return cls(**{**fields, **overrides})
+
+    @staticmethod
+    def presets() -> list[str]:
+        """The names of the built-in vehicles."""
+        return sorted(PRESETS)
+
+    def hover_rotor_speed(self, environment: Any = None, altitude: float = 0.0) -> float:
+        """The rotor speed (rad/s) at which four rotors carry the weight at ``altitude`` (m, MSL).
+
+        ``environment`` is a :class:`quadpilot.Environment` (default: standard gravity, COESA).
+        """
+        from quadpilot.environment import Environment
+
+        env = environment if environment is not None else Environment()
+        ratio = env.density(altitude) / SEA_LEVEL_DENSITY
+        return math.sqrt(self.mass * env.gravity / (4.0 * self.thrust_coefficient * ratio))
+
+    def inertia_matrix(self) -> np.ndarray:
+        """The diagonal inertia matrix J (eq. 8), kg·m²."""
+        return np.diag(np.array(self.inertia, dtype=np.float64))
+
+
+_LUUKKONEN_MASS = 0.468
+_LUUKKONEN_THRUST = 2.980e-6
+_CRAZYFLIE_MASS = 0.027
+_CRAZYFLIE_THRUST = 3.16e-10 / RPM**2  # kf = 3.16e-10 N/RPM²
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "luukkonen2011": {
+        "source": (
+            "T. Luukkonen, 'Modelling and control of quadcopter', Aalto University, 2011, "
+            "Table 1. The source gives no rotor limit: a thrust-to-weight ratio of 2 at sea level "
+            "(about 878 rad/s) is quadpilot's stated assumption."
+        ),
+        "fields": {
+            "mass": _LUUKKONEN_MASS,
+            "arm_length": 0.225,
+            "thrust_coefficient": _LUUKKONEN_THRUST,
+            "drag_coefficient": 1.140e-7,
+            "inertia": (4.856e-3, 4.856e-3, 8.801e-3),
+            "rotor_speed_min": 0.0,
+            "rotor_speed_max": _rotor_speed_for_thrust_to_weight(
+                2.0, _LUUKKONEN_MASS, _LUUKKONEN_THRUST
+            ),
+            "motor_time_constant": 0.0,
+        },
+    },
+    "crazyflie2": {
+        "source": (
+            "Bitcraze Crazyflie 2.x as identified by J. Förster, 'System identification of the "
+            "Crazyflie 2.0 nano quadrocopter', ETH Zürich, 2015 (kf = 3.16e-10 N/RPM², "
+            "km = 7.94e-12 N·m/RPM², converted to rad/s), with the inertia and the "
+            "thrust-to-weight ratio of 2.25 of the cf2 model in gym-pybullet-drones. Flown here "
+            "in plus configuration."
+        ),
+        "fields": {
+            "mass": _CRAZYFLIE_MASS,
+            "arm_length": 0.0397,
+            "thrust_coefficient": _CRAZYFLIE_THRUST,
+            "drag_coefficient": 7.94e-12 / RPM**2,
+            "inertia": (1.4e-5, 1.4e-5, 2.17e-5),
+            "rotor_speed_min": 0.0,
+            "rotor_speed_max": _rotor_speed_for_thrust_to_weight(
+                2.25, _CRAZYFLIE_MASS, _CRAZYFLIE_THRUST
+            ),
+            "motor_time_constant": 0.0,
+        },
+    },
+}
+
+DEFAULT_PRESET = "luukkonen2011"

@@ -1,0 +1,18 @@
+"""The benchmark scripts still run (their numbers are read by people, never asserted)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def test_speed_benchmark_runs_and_reports_every_figure() -> None:
+    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_speed.py"), "--quick"],
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr
+    for line in ("first call, empty cache", "cache warm", "atmosphere=coesa76",
+                 "atmosphere=none", "solve_ivp", "faster"):
+        assert line in result.stdout
