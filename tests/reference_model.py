@@ -29,7 +29,7 @@ class Quadrotor:
     inertia: tuple[float, float, float]
     gravity: float
     coesa: bool
-    origin_altitude: float = 0.0
+    origin_elevation: float = 0.0
 
     def rotor_geometry(self) -> tuple[np.ndarray, np.ndarray]:
         """Rotor positions (FLU, m) and the sign of each rotor's reaction torque about +z up."""
@@ -44,7 +44,7 @@ class Quadrotor:
         position, velocity, quaternion, rates = y[0:3], y[3:6], y[6:10], y[10:13]
         ratio = 1.0
         if self.coesa:
-            ratio = ATMOSPHERE_1976(self.origin_altitude + position[2]).rho / SEA_LEVEL_DENSITY
+            ratio = ATMOSPHERE_1976(self.origin_elevation + position[2]).rho / SEA_LEVEL_DENSITY
         thrusts = self.thrust * ratio * omega**2
         positions, reaction = self.rotor_geometry()
         force_body = np.array([0.0, 0.0, thrusts.sum()])

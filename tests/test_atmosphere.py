@@ -86,7 +86,7 @@ def test_environment_density() -> None:
         ({"gravity": -1.0}, "gravity"),
         ({"gravity": math.nan}, "gravity"),
         ({"atmosphere": "isa"}, "atmosphere"),
-        ({"origin_altitude": 1e6}, "origin_altitude"),
+        ({"origin_elevation": 1e6}, "origin_elevation"),
         ({"wind": 3.0}, "wind"),
     ],
 )

@@ -46,12 +46,13 @@ def test_hover_at_1000m_in_the_standard_atmosphere(vehicle: qp.Vehicle) -> None:
     assert sinking.altitude[-1] < 1000.0 - 0.1
 
 
-def test_origin_altitude_moves_the_atmosphere(vehicle: qp.Vehicle) -> None:
-    high_ground = qp.Environment(origin_altitude=1000.0)
-    hover = vehicle.hover_rotor_speed(high_ground, 1000.0)
+def test_origin_elevation_moves_the_atmosphere(vehicle: qp.Vehicle) -> None:
+    high_ground = qp.Environment(origin_elevation=1000.0)
+    hover = vehicle.hover_rotor_speed(high_ground, 0.0)
+    assert hover == vehicle.hover_rotor_speed(qp.Environment(), 1000.0)
     flight = qp.open_loop(vehicle, np.zeros(12), [hover] * 4, 2.0, environment=high_ground)
     assert np.abs(flight.states).max() < 1e-9
-    assert flight.altitude[0] == 1000.0
+    assert flight.altitude[0] == 0.0
 
 
 @pytest.mark.parametrize("atmosphere", ["none", "coesa76"])

@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from quadpilot.core import atmosphere as _atmosphere
 
 # The 1976 standard is defined from −5 km to 1000 km; fluids' layered model (and ours) to 86 km.
-ALTITUDE_RANGE = (-5000.0, 86000.0)
+ELEVATION_RANGE = (-5000.0, 86000.0)
 
 
 class Environment(BaseModel):
@@ -17,8 +17,9 @@ class Environment(BaseModel):
 
     With ``atmosphere="coesa76"`` the rotors' thrust and drag-torque coefficients scale with
     ρ(altitude)/ρ0 of the US Standard Atmosphere 1976; with ``"none"`` the density stays at its
-    sea-level value.  ``origin_altitude`` is the height above mean sea level of the NED origin,
-    so that a flight can start from high ground; altitude = origin_altitude − z.
+    sea-level value.  Altitude is everywhere the height above the NED origin, −z;
+    ``origin_elevation`` is the origin's height above mean sea level, so that a flight can start
+    from high ground: the air density is taken at ``origin_elevation + altitude``.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -30,15 +31,15 @@ class Environment(BaseModel):
     atmosphere: Literal["coesa76", "none"] = Field(
         default="coesa76", description="air density model: US Standard Atmosphere 1976, or none"
     )
-    origin_altitude: Annotated[
-        float, Field(ge=ALTITUDE_RANGE[0], le=ALTITUDE_RANGE[1])
-    ] = Field(default=0.0, description="altitude above mean sea level of the NED origin, m")
+    origin_elevation: Annotated[
+        float, Field(ge=ELEVATION_RANGE[0], le=ELEVATION_RANGE[1])
+    ] = Field(default=0.0, description="height of the NED origin above mean sea level, m")
 
     def density(self, altitude: float) -> float:
-        """Air density (kg/m³) at ``altitude`` (m above mean sea level), as the model sees it.
+        """Air density (kg/m³) at ``altitude`` (m above the origin), as the model sees it.
 
         This is the compiled path the integration uses, held to ``fluids`` by the tests.
         """
         if self.atmosphere == "none":
             return _atmosphere.SEA_LEVEL_DENSITY
-        return float(_atmosphere.density(altitude))
+        return float(_atmosphere.density(self.origin_elevation + altitude))

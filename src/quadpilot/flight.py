@@ -57,8 +57,8 @@ class Flight:
 
     @property
     def altitude(self) -> np.ndarray:
-        """Height above mean sea level, m (origin altitude − z)."""
-        return np.asarray(self.environment.origin_altitude - self.states[:, S.Z])
+        """Height above the NED origin, m (−z)."""
+        return np.asarray(-self.states[:, S.Z])
 
     def column(self, name: str) -> np.ndarray:
         """One column of the log by its file name (see :meth:`columns`)."""

@@ -33,7 +33,7 @@ def pack_params(vehicle: Vehicle, environment: Environment) -> np.ndarray:
     params[P.ATMOSPHERE] = (
         P.ATMOSPHERE_COESA76 if environment.atmosphere == "coesa76" else P.ATMOSPHERE_NONE
     )
-    params[P.ORIGIN_ALTITUDE] = environment.origin_altitude
+    params[P.ORIGIN_ELEVATION] = environment.origin_elevation
     return params
 
 

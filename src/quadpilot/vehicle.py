@@ -80,7 +80,9 @@ class Vehicle(BaseModel):
         return sorted(PRESETS)
 
     def hover_rotor_speed(self, environment: Any = None, altitude: float = 0.0) -> float:
-        """The rotor speed (rad/s) at which four rotors carry the weight at ``altitude`` (m, MSL).
+        """The rotor speed (rad/s) at which four rotors carry the weight at ``altitude``.
+
+        ``altitude`` is the height above the NED origin, m (see :class:`quadpilot.Environment`).
 
         ``environment`` is a :class:`quadpilot.Environment` (default: standard gravity, COESA).
         """

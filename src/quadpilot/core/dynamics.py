@@ -78,7 +78,7 @@ def density_ratio(params: np.ndarray, z: float) -> float:
     """ρ(h)/ρ0 at NED height ``z``; 1 when the environment has no atmosphere model."""
     if params[P.ATMOSPHERE] == P.ATMOSPHERE_NONE:
         return 1.0
-    return density(params[P.ORIGIN_ALTITUDE] - z) / SEA_LEVEL_DENSITY
+    return density(params[P.ORIGIN_ELEVATION] - z) / SEA_LEVEL_DENSITY
 
 
 @jit

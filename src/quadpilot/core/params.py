@@ -17,7 +17,7 @@ ROTOR_SPEED_MAX = 8  # rad/s, +inf when unlimited
 MOTOR_TIME_CONSTANT = 9  # s, 0 = rotors reach the command at once
 GRAVITY = 10  # m/s²
 ATMOSPHERE = 11  # 0 = constant sea-level density, 1 = US Standard Atmosphere 1976
-ORIGIN_ALTITUDE = 12  # m above mean sea level of the NED origin (z = 0)
+ORIGIN_ELEVATION = 12  # m, height of the NED origin (z = 0) above mean sea level
 
 SIZE = 13
 
