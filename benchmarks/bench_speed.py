@@ -5,8 +5,9 @@
 
 Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at dt = 1 ms, the same
 flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
-way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio, and
-the compile time of a first call and the start time with the cache warm.  Numbers, never pass/fail:
+way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio; a
+60 s closed-loop flight (cascade PD toward a set-point schedule); and the compile time of a first
+call and the start time with the cache warm.  Numbers, never pass/fail:
 this machine is shared and noisy, so each timing is the best of several repeats.
 """
 
@@ -20,6 +21,7 @@ import tempfile
 import textwrap
 import time
 from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -30,6 +32,7 @@ from quadpilot.core.dynamics import derivatives
 from quadpilot.simulation import pack_params
 
 DT = 0.001
+ATMOSPHERES: tuple[Literal["coesa76", "none"], ...] = ("coesa76", "none")
 
 
 def best_of(repeats: int, run: Callable[[], object]) -> float:
@@ -47,6 +50,21 @@ def flight_runner(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.n
     """A call that flies the whole ``schedule`` open-loop."""
     seconds = schedule.shape[0] * DT
     return lambda: qp.open_loop(vehicle, state0, schedule, seconds, environment=environment)
+
+
+def closed_loop_runner(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.ndarray,
+                       setpoints: np.ndarray) -> Callable[[], qp.Flight]:
+    """A call that flies the cascade controller through the whole set-point schedule."""
+    seconds = setpoints.shape[0] * DT
+    return lambda: qp.fly_to(vehicle, state0, setpoints, seconds, environment=environment)
+
+
+def setpoint_schedule(seconds: float) -> np.ndarray:
+    """[x, y, altitude, yaw] rows: a 5 m square at 10 m, a new corner every 10 s, then a climb."""
+    corners = np.array([[5, 0, 10, 0], [5, 5, 10, 0.5], [0, 5, 10, 1.0], [0, 0, 10, 0],
+                        [0, 0, 12, 0], [0, 0, 10, 0]], dtype=float)
+    rows = np.arange(round(seconds / DT))
+    return np.asarray(corners[(rows * DT // 10).astype(int) % len(corners)])
 
 
 def rotor_schedule(vehicle: qp.Vehicle, environment: qp.Environment, seconds: float) -> np.ndarray:
@@ -71,7 +89,7 @@ def scipy_baseline(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty(16)
-        derivatives(y, command, params, out)
+        derivatives(y, command, False, params, out)
         return out
 
     for i in range(schedule.shape[0]):
@@ -83,7 +101,8 @@ def scipy_baseline(vehicle: qp.Vehicle, environment: qp.Environment, state0: np.
 
 
 def start_times() -> tuple[float, float]:
-    """Wall time of importing quadpilot and flying 1 s, with an empty and with a warm cache."""
+    """Wall time of importing quadpilot and flying 1 s open-loop and 1 s closed-loop, with an
+    empty and with a warm compile cache."""
     script = textwrap.dedent(
         """
         import time
@@ -92,6 +111,7 @@ def start_times() -> tuple[float, float]:
         import quadpilot as qp
         vehicle = qp.Vehicle.preset("luukkonen2011")
         qp.open_loop(vehicle, np.zeros(12), [vehicle.hover_rotor_speed()] * 4, 1.0)
+        qp.fly_to(vehicle, np.zeros(12), [1.0, 0.0, 1.0, 0.0], 1.0)
         print(time.perf_counter() - started)
         """
     )
@@ -112,20 +132,28 @@ def main() -> None:
     seconds, baseline_seconds, repeats = (6.0, 1.0, 3) if args.quick else (60.0, 60.0, 5)
 
     cold, warm = start_times()
-    print(f"first call, empty cache (import + compile + 1 s flight): {cold:8.2f} s")
-    print(f"start with the cache warm (import + 1 s flight):         {warm:8.2f} s")
+    print(f"first call, empty cache (import + compile + two 1 s flights): {cold:6.2f} s")
+    print(f"start with the cache warm (import + two 1 s flights):         {warm:6.2f} s")
 
     vehicle = qp.Vehicle.preset("luukkonen2011")
     state0 = np.zeros(12)
     state0[2] = -10.0
     steps = round(seconds / DT)
-    for atmosphere in ("coesa76", "none"):
+    for atmosphere in ATMOSPHERES:
         environment = qp.Environment(atmosphere=atmosphere)
         schedule = rotor_schedule(vehicle, environment, seconds)
         qp.open_loop(vehicle, state0, schedule[:10], 10 * DT, environment=environment)  # warm-up
         compiled = best_of(repeats, flight_runner(vehicle, environment, state0, schedule))
         print(f"compiled RK4 loop, {seconds:g} s flight, atmosphere={atmosphere:8s}"
               f" {steps / compiled:12,.0f} steps/s  ({seconds / compiled:,.0f}x real time)")
+
+    for atmosphere in ATMOSPHERES:
+        environment = qp.Environment(atmosphere=atmosphere)
+        setpoints = setpoint_schedule(seconds)
+        qp.fly_to(vehicle, state0, setpoints[:10], 10 * DT, environment=environment)  # warm-up
+        closed = best_of(repeats, closed_loop_runner(vehicle, environment, state0, setpoints))
+        print(f"closed loop (cascade PD), {seconds:g} s flight, atmosphere={atmosphere:8s}"
+              f" {steps / closed:12,.0f} steps/s  ({seconds / closed:,.0f}x real time)")
 
     environment = qp.Environment(atmosphere="coesa76")
     schedule = rotor_schedule(vehicle, environment, seconds)

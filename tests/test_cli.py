@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import quadpilot as qp
+import quadpilot.flight
 
 
 def run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -88,3 +89,53 @@ def test_version_and_vehicles(tmp_path: Path) -> None:
     listing = run("vehicles", cwd=tmp_path)
     assert listing.returncode == 0
     assert "luukkonen2011" in listing.stdout and "crazyflie2" in listing.stdout
+
+
+STEP_COLUMNS = ["x_ref", "y_ref", "altitude_ref", "roll_ref", "pitch_ref", "yaw_ref",
+                "u1", "u2", "u3", "u4", "saturated"]
+
+
+@pytest.mark.parametrize(("axis", "extra"), [("x", []), ("roll", ["--ideal"])])
+def test_step_writes_log_metrics_and_figure(tmp_path: Path, axis: str, extra: list[str]) -> None:
+    import json
+
+    result = run("step", axis, "--out", "run", *extra, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "settling (2 %)" in result.stdout
+    with open(tmp_path / "run" / "flight.csv", encoding="utf-8") as handle:
+        header = handle.readline().strip().split(",")
+    assert header[:18] == list(qp.flight.CORE_COLUMNS)
+    assert all(column in header for column in STEP_COLUMNS)
+    summary = json.loads((tmp_path / "run" / "step.json").read_text())
+    assert summary["axis"] == axis and summary["status"] == "completed"
+    assert summary["ideal"] == bool(extra)
+    for key in ("rise_time_s", "overshoot_percent", "settling_time_s", "steady_state_error"):
+        assert isinstance(summary[key], float)
+    assert summary["settling_time_s"] < 5.0
+    assert (tmp_path / "run" / "step.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_step_default_folder_and_saturation(tmp_path: Path) -> None:
+    import json
+
+    result = run("step", "roll", cwd=tmp_path)  # a unit roll step needs more than the rotors give
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "quadpilot-out" / "step-roll" / "step.json").read_text())
+    assert summary["saturated_fraction"] > 0.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["step", "spin"], "'spin' is not one of"),
+        (["step", "x", "--size", "abc"], "Invalid value for '--size'"),
+        (["step", "x", "--size", "0"], "step size must be a finite, non-zero number"),
+        (["flyy"], "No such command 'flyy'"),
+        (["open-loop", "--bogus"], "No such option: --bogus"),
+    ],
+)
+def test_usage_errors_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:
+    result = run(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+    assert list(tmp_path.iterdir()) == []

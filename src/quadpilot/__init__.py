@@ -7,10 +7,11 @@ plus-configuration rotors, the US Standard Atmosphere 1976.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from quadpilot.control import Controller
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, QuadpilotError
 from quadpilot.flight import Flight
-from quadpilot.simulation import open_loop
+from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
 from quadpilot.vehicle import Vehicle
 
 try:
@@ -19,12 +20,16 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0+unknown"
 
 __all__ = [
+    "Controller",
     "Environment",
     "Flight",
     "FlightDiverged",
     "InputError",
     "QuadpilotError",
+    "Simulation",
     "Vehicle",
     "__version__",
+    "fly_to",
+    "hold_attitude",
     "open_loop",
 ]

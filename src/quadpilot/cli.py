@@ -18,8 +18,9 @@ from rich.table import Table
 from quadpilot import __version__
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, describe_validation_error
+from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
-from quadpilot.io import staged_directory
+from quadpilot.io import staged_directory, write_json
 from quadpilot.simulation import open_loop
 from quadpilot.vehicle import DEFAULT_PRESET, PRESETS, Vehicle
 
@@ -99,11 +100,32 @@ def _write_flight(flight: Flight, folder: Path, parquet: bool) -> None:
         flight.to_parquet(folder / "flight.parquet")
 
 
-@app.command("open-loop")
+def _vehicle(name: str) -> Vehicle:
+    try:
+        return Vehicle.preset(name)
+    except pydantic.ValidationError:
+        raise
+    except ValueError as error:
+        raise InputError(f"--vehicle: {error}") from None
+
+
+ForceOption = Annotated[
+    bool,
+    typer.Option(help="Replace an existing output folder; without it a non-empty folder is "
+                      "refused. Either way old and new files are never mixed."),
+]
+VehicleOption = Annotated[
+    str, typer.Option("--vehicle", help="Vehicle preset (see `quadpilot vehicles`).")
+]
+
+
+@app.command("open-loop", help=(
+    "Fly with fixed rotor speeds and no controller, and write flight.csv: the paper's "
+    "\"validation through inputs and outputs\". By default the vehicle hovers at the starting "
+    "altitude; unequal --rotor-speeds show how each rotor tilts and turns it."
+))
 def open_loop_command(
-    vehicle_name: Annotated[
-        str, typer.Option("--vehicle", help="Vehicle preset (see `quadpilot vehicles`).")
-    ] = DEFAULT_PRESET,
+    vehicle_name: VehicleOption = DEFAULT_PRESET,
     duration: Annotated[float, typer.Option(help="Flight time, s.")] = 10.0,
     dt: Annotated[float, typer.Option(help="Integration step, s.")] = 0.001,
     altitude: Annotated[float, typer.Option(help="Starting altitude, m.")] = 10.0,
@@ -113,25 +135,14 @@ def open_loop_command(
     ] = None,
     atmosphere: Annotated[str, typer.Option(help="coesa76 or none.")] = "coesa76",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("quadpilot-out/open-loop"),
-    force: Annotated[
-        bool, typer.Option(help="Replace an existing output folder (it is never mixed into).")
-    ] = False,
+    force: ForceOption = False,
     parquet: Annotated[
         bool, typer.Option(help="Also write flight.parquet (needs quadpilot[parquet]).")
     ] = False,
 ) -> None:
-    """Fly with fixed rotor speeds and no controller, and write flight.csv.
-
-    The paper's "validation through inputs and outputs": by default the vehicle hovers at the
-    starting altitude; unequal --rotor-speeds show how each rotor tilts and turns it.
-    """
+    """The ``open-loop`` command (help above)."""
     with _bad_input_is_one_line("open-loop"):
-        try:
-            vehicle = Vehicle.preset(vehicle_name)
-        except ValueError as error:
-            if isinstance(error, pydantic.ValidationError):
-                raise
-            raise InputError(f"--vehicle: {error}") from None
+        vehicle = _vehicle(vehicle_name)
         with _bad_input_is_one_line("--atmosphere"):
             environment = Environment(atmosphere=atmosphere)  # type: ignore[arg-type]
         speeds = (
@@ -164,7 +175,119 @@ def open_loop_command(
         _fail(str(failure), EXIT_FLIGHT_FAILED)
 
 
+def _step_summary(result: StepResult | None, axis: str, size: float, ideal: bool,
+                  flight: Flight, failure: FlightDiverged | None) -> dict[str, object]:
+    summary: dict[str, object] = {
+        "axis": axis,
+        "size": size,
+        "unit": UNITS[axis],
+        "ideal": ideal,
+        "duration_s": float(flight.t[-1]),
+        "saturated_fraction": float(np.mean(flight.column("saturated") > 0.5)),
+        "status": "completed" if failure is None else "diverged",
+        "error": None if failure is None else str(failure),
+    }
+    if result is not None:
+        info = result.info.as_dict()
+        summary.update({
+            "rise_time_s": info["rise_time"],
+            "overshoot_percent": info["overshoot_percent"],
+            "settling_time_s": info["settling_time"],
+            "settling_band": info["band"],
+            "steady_state_error": info["steady_state_error"],
+            "peak": info["peak"],
+            "peak_time_s": info["peak_time"],
+        })
+    return summary
+
+
+@app.command(help=(
+    "Fly the paper's unit-step experiment and write flight.csv, step.json and step.png. "
+    "Attitude steps hold the thrust at the weight and exercise the inner loop alone; x, y and "
+    "altitude steps fly the whole cascade. The vehicle starts hovering at 10 m."
+))
+def step(
+    axis: Annotated[Axis, typer.Argument(help="The axis to step.")],
+    size: Annotated[
+        float, typer.Option(help="Step size, rad for roll/pitch/yaw, m for x/y/altitude.")
+    ] = 1.0,
+    ideal: Annotated[
+        bool,
+        typer.Option(help="Apply the controller's u1..u4 exactly: no rotor limits, not even "
+                          "Ω² ≥ 0, as the paper's figures imply."),
+    ] = False,
+    duration: Annotated[
+        float | None, typer.Option(help="Flight time, s (default 5 for attitude, 10 for "
+                                        "position).")
+    ] = None,
+    vehicle_name: VehicleOption = DEFAULT_PRESET,
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder [default: quadpilot-out/step-AXIS].")
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """The ``step`` command (help above)."""
+    folder_path = out if out is not None else Path(f"quadpilot-out/step-{axis}")
+    with _bad_input_is_one_line("step"):
+        vehicle = _vehicle(vehicle_name)
+        with staged_directory(folder_path, force=force) as folder:
+            result: StepResult | None = None
+            failure: FlightDiverged | None = None
+            try:
+                result = step_experiment(axis, size, ideal=ideal, duration=duration,
+                                         vehicle=vehicle)
+                flight = result.flight
+            except FlightDiverged as error:
+                failure = error
+                flight = error.flight
+            flight.to_csv(folder / "flight.csv")
+            write_json(folder / "step.json",
+                       _step_summary(result, axis, size, ideal, flight, failure))
+            if result is not None:
+                from quadpilot.plots import plot_step
+
+                plot_step(result, folder / "step.png")
+    if result is not None:
+        info = result.info
+        scale, unit = (np.degrees(1.0), "°") if axis in ATTITUDE_AXES else (1.0, " m")
+        settling = ("not settled" if np.isnan(info.settling_time)
+                    else f"{info.settling_time:.2f} s")
+        console.print(
+            f"{axis} step of {size * scale:.4g}{unit}: rise time {info.rise_time:.3f} s, overshoot "
+            f"{info.overshoot_percent:.2f} %, settling (2 %) {settling}, steady-state error "
+            f"{info.steady_state_error * scale:.2g}{unit}", highlight=False,
+        )
+    console.print(f"wrote {folder_path}/flight.csv, step.json"
+                  + (", step.png" if result is not None else ""), highlight=False)
+    if failure is not None:
+        _fail(str(failure), EXIT_FLIGHT_FAILED)
+
+
 def main() -> None:
-    """Entry point of the ``quadpilot`` console script."""
-    app(prog_name="quadpilot")
-    sys.exit(0)
+    """Entry point of the ``quadpilot`` console script.
+
+    Usage errors (an unknown command, a bad option value) are one line on stderr and exit code 2,
+    like every other bad input.
+    """
+    try:
+        code = app(prog_name="quadpilot", standalone_mode=False)
+    except (KeyboardInterrupt, typer.Abort):
+        errors.print("quadpilot: interrupted", markup=False, highlight=False)
+        sys.exit(130)
+    except Exception as error:
+        # The argument parser's usage errors carry exit code 2 and a message; they are matched by
+        # shape because typer's parser classes are not public (they moved from click into typer).
+        format_message = getattr(error, "format_message", None)
+        if getattr(error, "exit_code", None) != EXIT_BAD_INPUT or not callable(format_message):
+            raise
+        if type(error).__name__ == "Abort":
+            sys.exit(130)
+        if type(error).__name__ == "NoArgsIsHelpError":
+            console.print(format_message(), markup=False, highlight=False)
+            sys.exit(EXIT_BAD_INPUT)
+        context = getattr(error, "ctx", None)
+        hint = f" (see `{context.command_path} --help`)" if context is not None else ""
+        errors.print(f"quadpilot: {format_message()}{hint}", markup=False,
+                     highlight=False, soft_wrap=True)
+        sys.exit(EXIT_BAD_INPUT)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -8,6 +8,7 @@ swapped in whole at the end.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
@@ -54,6 +55,7 @@ def staged_directory(path: str | os.PathLike[str], force: bool = False) -> Itera
     if target.is_dir() and any(target.iterdir()) and not force:
         raise InputError(f"{target}: output folder exists and is not empty (pass --force to "
                          "replace it)")
+    created = [folder for folder in (target.parent, *target.parent.parents) if not folder.exists()]
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent))
     try:
@@ -69,4 +71,17 @@ def staged_directory(path: str | os.PathLike[str], force: bool = False) -> Itera
             os.replace(staging, target)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        for folder in created:  # innermost first: leave no empty folder this call made
+            with contextlib.suppress(OSError):
+                folder.rmdir()
         raise
+
+
+def write_json(path: str | os.PathLike[str], data: object) -> Path:
+    """Write ``data`` as indented JSON, complete or not at all (NaN is refused: use None)."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+    def write(temporary: Path) -> None:
+        temporary.write_text(text, encoding="utf-8")
+
+    return atomic_write(path, write)

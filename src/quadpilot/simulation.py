@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from quadpilot.control import Controller
+from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
-from quadpilot.core.loop import fly_open_loop
+from quadpilot.core.control import ATTITUDE_MODE, POSITION_MODE, control
+from quadpilot.core.loop import fly_closed_loop, fly_open_loop
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError
 from quadpilot.flight import Flight
@@ -97,6 +102,18 @@ def _describe_failure(status: int, time: float, state: np.ndarray) -> str:
     return f"flight diverged at t = {time:.6g} s: {reason} [{values}, {rotors}]"
 
 
+def _divergence(status: int, time: float, state: np.ndarray, flight: Flight) -> FlightDiverged:
+    """The error for a flight that stopped at ``time``; ``flight`` is the log up to it."""
+    message = _describe_failure(status, time, state)
+    names = [*S.RIGID_BODY_NAMES, "omega1", "omega2", "omega3", "omega4"]
+    return FlightDiverged(
+        message,
+        dataclasses.replace(flight, status="diverged", message=message),
+        time,
+        dict(zip(names, (float(value) for value in state), strict=True)),
+    )
+
+
 def open_loop(
     vehicle: Vehicle,
     state0: ArrayLike,
@@ -141,12 +158,241 @@ def open_loop(
         dt=dt,
     )
     if status != S.STATUS_OK:
-        time = done * dt
-        message = _describe_failure(status, time, states[done])
-        flight = Flight(t=flight.t, states=flight.states, rotor_speeds=flight.rotor_speeds,
-                        vehicle=vehicle, environment=env, dt=dt, status="diverged",
-                        message=message)
-        state = dict(zip([*S.RIGID_BODY_NAMES, "omega1", "omega2", "omega3", "omega4"],
-                         (float(value) for value in states[done]), strict=True))
-        raise FlightDiverged(message, flight, time, state)
+        raise _divergence(status, done * dt, states[done], flight)
     return flight
+
+
+SetpointMode = Literal["position", "attitude"]
+
+
+class Simulation:
+    """A closed-loop flight that can be advanced block by block.
+
+    The cascade PD controller and the dynamics run compiled for each block; between blocks the
+    caller (a guidance loop, an experiment) may change the set-point.  The log grows as the flight
+    goes and :meth:`flight` returns it.
+
+    Set-points are, in ``"position"`` mode, ``[x, y, altitude, yaw]`` (m north, m east, m above
+    the origin, rad); in ``"attitude"`` mode ``[roll, pitch, yaw]`` (rad) with the thrust held at
+    ``thrust`` (default: the weight, m·g), which exercises the inner loop alone.  Either is one row
+    for the whole block or one row per step.  With ``ideal`` the controller's u1..u4 are applied
+    exactly, with no rotor and no limit (not even Ω² ≥ 0), as the paper's figures imply.
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        state0: ArrayLike,
+        *,
+        controller: Controller | None = None,
+        environment: Environment | None = None,
+        dt: float = 0.001,
+        ideal: bool = False,
+    ) -> None:
+        self.vehicle = vehicle
+        self.environment = environment if environment is not None else Environment()
+        self.controller = controller if controller is not None else Controller.preset("paper")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise InputError(f"dt must be a positive number of seconds, got {dt}")
+        self.dt = dt
+        self.ideal = ideal
+        try:
+            self._gains = self.controller.pack(dt, ideal)
+        except ValueError as error:
+            raise InputError(str(error)) from None
+        self._params = pack_params(vehicle, self.environment)
+        rigid_body = _initial_state(state0)
+        self._memory = np.zeros(G.MEMORY_SIZE)
+        self._states: np.ndarray
+        self._references: np.ndarray
+        self._inputs: np.ndarray
+        self._rotor_commands: np.ndarray
+        self._saturated: np.ndarray
+        self._capacity = 0
+        self._rows = 1
+        self._grow(1024)
+        self._states[0, : S.RIGID_BODY_SIZE] = rigid_body
+        hover = vehicle.hover_rotor_speed(self.environment, -rigid_body[S.Z])
+        self._states[0, S.ROTOR :] = min(max(hover, vehicle.rotor_speed_min),
+                                         vehicle.rotor_speed_max or math.inf)
+        self._last: tuple[np.ndarray, int] | None = None
+        self._failure: FlightDiverged | None = None
+
+    def _grow(self, rows: int) -> None:
+        if rows <= self._capacity:
+            return
+        capacity = max(rows, 2 * self._capacity)
+        previous = self._rows if self._capacity else 0
+
+        def grown(old: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+            # rows are written before they are read: by the kernel, or by _log for the last one
+            new = np.empty(shape)
+            if old is not None:
+                new[:previous] = old[:previous]
+            return new
+
+        first = self._capacity == 0
+        self._states = grown(None if first else self._states, (capacity, S.SIZE))
+        self._references = grown(None if first else self._references, (capacity, 6))
+        self._inputs = grown(None if first else self._inputs, (capacity, 4))
+        self._rotor_commands = grown(None if first else self._rotor_commands, (capacity, 4))
+        self._saturated = grown(None if first else self._saturated, (capacity,))
+        if first:  # nothing has been commanded before the first run
+            self._references[0] = math.nan
+            self._inputs[0] = math.nan
+            self._rotor_commands[0] = math.nan
+            self._saturated[0] = 0.0
+        self._capacity = capacity
+
+    @property
+    def time(self) -> float:
+        """Simulated time so far, s."""
+        return (self._rows - 1) * self.dt
+
+    @property
+    def state(self) -> np.ndarray:
+        """The current 12-entry state (a copy)."""
+        return np.array(self._states[self._rows - 1, : S.RIGID_BODY_SIZE])
+
+    def _kernel_setpoints(self, setpoints: ArrayLike, mode: SetpointMode, n_steps: int,
+                          thrust: float | None) -> tuple[np.ndarray, int]:
+        values = np.asarray(setpoints, dtype=np.float64)
+        width = 4 if mode == "position" else 3
+        if values.shape == (width,):
+            values = values.reshape(1, width)
+        elif values.ndim != 2 or values.shape != (n_steps, width):
+            layout = "[x, y, altitude, yaw]" if mode == "position" else "[roll, pitch, yaw]"
+            raise InputError(
+                f"{mode} set-points must be ({width},) or (n_steps, {width}) = ({n_steps}, "
+                f"{width}) rows of {layout}, got shape {values.shape}"
+            )
+        if not np.all(np.isfinite(values)):
+            row = int(np.argwhere(~np.isfinite(values))[0][0])
+            raise InputError(f"set-point row {row} is not finite: {values[row].tolist()}")
+        kernel = np.empty((values.shape[0], 4))
+        if mode == "position":
+            kernel[:] = values
+            kernel[:, 2] = -values[:, 2]  # altitude up → z down
+            return kernel, POSITION_MODE
+        weight = self.vehicle.mass * self.environment.gravity
+        kernel[:, :3] = values
+        kernel[:, 3] = weight if thrust is None else thrust
+        return kernel, ATTITUDE_MODE
+
+    def run(
+        self,
+        setpoints: ArrayLike,
+        duration: float,
+        *,
+        mode: SetpointMode = "position",
+        thrust: float | None = None,
+    ) -> None:
+        """Fly ``duration`` seconds (a whole number of steps) toward ``setpoints``.
+
+        Raises :class:`~quadpilot.errors.FlightDiverged` if the flight fails numerically; the
+        simulation then refuses to go on, and :meth:`flight` still returns the log up to the
+        failure.
+        """
+        if self._failure is not None:
+            raise InputError(f"the simulation has stopped: {self._failure}")
+        n_steps = step_count(duration, self.dt)
+        kernel_setpoints, kernel_mode = self._kernel_setpoints(setpoints, mode, n_steps, thrust)
+        first = self._rows - 1
+        self._grow(first + n_steps + 1)
+        last = first + n_steps + 1
+        done, status = fly_closed_loop(
+            self._states[first].copy(), kernel_setpoints, kernel_mode, self.dt, self._params,
+            self._gains, self._memory, self._states[first:last], self._references[first:last],
+            self._inputs[first:last], self._rotor_commands[first:last],
+            self._saturated[first:last],
+        )
+        self._last = (kernel_setpoints[-1].copy(), kernel_mode)
+        if status == S.STATUS_OK:
+            self._rows = last
+            return
+        self._rows = first + done  # the good rows; row first + done holds the offending state
+        self._failure = _divergence(status, (first + done) * self.dt,
+                                    self._states[first + done], self._log(complete=False))
+        raise self._failure
+
+    def _log(self, complete: bool) -> Flight:
+        rows = self._rows
+        references = self._references[:rows].copy()
+        inputs = self._inputs[:rows].copy()
+        rotor_commands = self._rotor_commands[:rows].copy()
+        saturated = self._saturated[:rows].copy()
+        if complete and self._last is not None:
+            # the controller's output for the final state, without advancing its memory
+            setpoint, mode = self._last
+            saturated[-1] = control(
+                self._states[rows - 1], setpoint, mode, self._params, self._gains,
+                self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1],
+            )
+        channels = {
+            "x_ref": references[:, 0],
+            "y_ref": references[:, 1],
+            "altitude_ref": -references[:, 2],
+            "roll_ref": references[:, 3],
+            "pitch_ref": references[:, 4],
+            "yaw_ref": references[:, 5],
+            **{f"u{k + 1}": inputs[:, k] for k in range(4)},
+            **{f"omega{k + 1}_cmd": rotor_commands[:, k] for k in range(4)},
+            "saturated": saturated,
+        }
+        return Flight(
+            t=np.arange(rows) * self.dt,
+            states=self._states[:rows, : S.RIGID_BODY_SIZE].copy(),
+            rotor_speeds=self._states[:rows, S.ROTOR :].copy(),
+            vehicle=self.vehicle,
+            environment=self.environment,
+            dt=self.dt,
+            channels=channels,
+        )
+
+    def flight(self) -> Flight:
+        """The log so far: states, rotor speeds, references, u1..u4, rotor commands, saturation."""
+        if self._failure is not None:
+            return self._failure.flight
+        return self._log(complete=True)
+
+
+def fly_to(
+    vehicle: Vehicle,
+    state0: ArrayLike,
+    setpoint: ArrayLike,
+    duration: float,
+    *,
+    controller: Controller | None = None,
+    environment: Environment | None = None,
+    dt: float = 0.001,
+    ideal: bool = False,
+) -> Flight:
+    """Fly the cascade controller from ``state0`` toward ``setpoint`` = ``[x, y, altitude, yaw]``
+    (m, m, m above the origin, rad), or an (n_steps, 4) schedule of them, for ``duration`` s.
+
+    Raises :class:`~quadpilot.errors.FlightDiverged` (with the partial log) on numerical failure.
+    """
+    simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
+                            dt=dt, ideal=ideal)
+    simulation.run(setpoint, duration, mode="position")
+    return simulation.flight()
+
+
+def hold_attitude(
+    vehicle: Vehicle,
+    state0: ArrayLike,
+    attitude: ArrayLike,
+    duration: float,
+    *,
+    thrust: float | None = None,
+    controller: Controller | None = None,
+    environment: Environment | None = None,
+    dt: float = 0.001,
+    ideal: bool = False,
+) -> Flight:
+    """Fly the inner (attitude) loop alone toward ``attitude`` = ``[roll, pitch, yaw]`` (rad), or
+    an (n_steps, 3) schedule, with the thrust held at ``thrust`` N (default: the weight)."""
+    simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
+                            dt=dt, ideal=ideal)
+    simulation.run(attitude, duration, mode="attitude", thrust=thrust)
+    return simulation.flight()

@@ -82,29 +82,44 @@ def density_ratio(params: np.ndarray, z: float) -> float:
 
 
 @jit
-def derivatives(state: np.ndarray, rotor_command: np.ndarray, params: np.ndarray,
+def derivatives(state: np.ndarray, command: np.ndarray, direct: bool, params: np.ndarray,
                 out: np.ndarray) -> None:
     """Write d/dt of the full 16-entry state (rigid body + rotor speeds) into ``out``.
 
-    ``rotor_command`` holds the commanded rotor speeds (rad/s), already clipped to the rotor limits.
+    ``command`` holds the commanded rotor speeds (rad/s), already clipped to the rotor limits.
     With a motor time constant τ > 0 the rotor speeds are states that follow the command,
     ``Ω̇ = (Ω_cmd − Ω)/τ``; with τ = 0 they are the command itself.
+
+    With ``direct`` the command is instead the inputs (u1, u2, u3, u4) themselves, applied exactly
+    with no rotor in between (the "ideal" actuator of the paper's figures); the rotor entries of
+    the state then stay as they are.
     """
+    if direct:
+        out[12] = 0.0
+        out[13] = 0.0
+        out[14] = 0.0
+        out[15] = 0.0
+        rigid_body_derivatives(
+            state, command[0], command[1], command[2], command[3],
+            params[P.MASS], params[P.IXX], params[P.IYY], params[P.IZZ], params[P.GRAVITY],
+            out,
+        )
+        return
     tau = params[P.MOTOR_TIME_CONSTANT]
     if tau > 0.0:
         omega1 = state[12]
         omega2 = state[13]
         omega3 = state[14]
         omega4 = state[15]
-        out[12] = (rotor_command[0] - omega1) / tau
-        out[13] = (rotor_command[1] - omega2) / tau
-        out[14] = (rotor_command[2] - omega3) / tau
-        out[15] = (rotor_command[3] - omega4) / tau
+        out[12] = (command[0] - omega1) / tau
+        out[13] = (command[1] - omega2) / tau
+        out[14] = (command[2] - omega3) / tau
+        out[15] = (command[3] - omega4) / tau
     else:
-        omega1 = rotor_command[0]
-        omega2 = rotor_command[1]
-        omega3 = rotor_command[2]
-        omega4 = rotor_command[3]
+        omega1 = command[0]
+        omega2 = command[1]
+        omega3 = command[2]
+        omega4 = command[3]
         out[12] = 0.0
         out[13] = 0.0
         out[14] = 0.0

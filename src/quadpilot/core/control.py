@@ -1,0 +1,164 @@
+"""The cascade PD controller and the saturating mixer, compiled (ARCHITECTURE §2).
+
+Outer loop: position and altitude errors → desired roll and pitch (through the current yaw) and
+total thrust u1.  Inner loop: attitude errors → torques u2, u3, u4.  Every derivative term acts on
+the measured state (velocity or body rate), never on the error, so a set-point jump gives no
+derivative kick.  Then the mixer (:mod:`quadpilot.core.mixer`) inverts eqs. 11–13 and
+saturates with a fixed priority.
+"""
+
+import math
+
+import numpy as np
+
+from quadpilot.core import gains as G
+from quadpilot.core import params as P
+from quadpilot.core._jit import jit
+from quadpilot.core.dynamics import density_ratio
+from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
+
+# Set-point layouts, one row of four numbers per step.
+POSITION_MODE = 0  # [x_ref, y_ref, z_ref (NED), yaw_ref]
+ATTITUDE_MODE = 1  # [roll_ref, pitch_ref, yaw_ref, u1]: the inner loop alone, thrust given
+
+# Columns of the reference log.
+REFERENCE_COLUMNS = ("x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref")
+
+
+@jit
+def wrap_angle(angle: float) -> float:
+    """``angle`` wrapped to (−π, π]."""
+    return angle - 2.0 * math.pi * math.ceil((angle - math.pi) / (2.0 * math.pi))
+
+
+@jit
+def attitude_torques(
+    state: np.ndarray, roll_ref: float, pitch_ref: float, yaw_ref: float, gains: np.ndarray
+) -> tuple[float, float, float]:
+    """Inner loop: τ = Kp·(ref − angle) − Kd·rate for roll, pitch and yaw (u2, u3, u4)."""
+    u2 = gains[G.ROLL_KP] * (roll_ref - state[9]) - gains[G.ROLL_KD] * state[6]
+    u3 = gains[G.PITCH_KP] * (pitch_ref - state[10]) - gains[G.PITCH_KD] * state[7]
+    u4 = gains[G.YAW_KP] * wrap_angle(yaw_ref - state[11]) - gains[G.YAW_KD] * state[8]
+    return u2, u3, u4
+
+
+@jit
+def position_loop(
+    state: np.ndarray, x_ref: float, y_ref: float, z_ref: float, params: np.ndarray,
+    gains: np.ndarray, thrust_coefficient: float,
+) -> tuple[float, float, float]:
+    """Outer loop: desired roll and pitch (rad) and total thrust u1 (N) from the position errors.
+
+    The horizontal PD asks for an acceleration ``a = kp·(ref − position) − kd·velocity`` (NED
+    velocity measured, not differentiated error), rotated into the heading frame; the tilt that
+    gives it is ``pitch = atan(−a_forward/g)``, ``roll = atan(a_right·cos(pitch)/g)``, limited to
+    ``max_tilt``.  The altitude PD asks for a vertical acceleration; u1 adds gravity feed-forward,
+    divides by cos φ cos θ so that the vertical component is what was asked, and is limited to
+    what the rotors can give (``thrust_coefficient`` is b at the current air density).
+    """
+    sin_roll = math.sin(state[9])
+    cos_roll = math.cos(state[9])
+    sin_pitch = math.sin(state[10])
+    cos_pitch = math.cos(state[10])
+    sin_yaw = math.sin(state[11])
+    cos_yaw = math.cos(state[11])
+    u = state[3]
+    v = state[4]
+    w = state[5]
+    # NED velocity, R·[u v w]ᵀ (eq. 3)
+    north = (cos_pitch * cos_yaw * u + (sin_roll * sin_pitch * cos_yaw - cos_roll * sin_yaw) * v
+             + (cos_roll * sin_pitch * cos_yaw + sin_roll * sin_yaw) * w)
+    east = (cos_pitch * sin_yaw * u + (sin_roll * sin_pitch * sin_yaw + cos_roll * cos_yaw) * v
+            + (cos_roll * sin_pitch * sin_yaw - sin_roll * cos_yaw) * w)
+    down = -sin_pitch * u + sin_roll * cos_pitch * v + cos_roll * cos_pitch * w
+
+    gravity = params[P.GRAVITY]
+    mass = params[P.MASS]
+    kp = gains[G.POSITION_KP]
+    kd = gains[G.POSITION_KD]
+    accel_north = kp * (x_ref - state[0]) - kd * north
+    accel_east = kp * (y_ref - state[1]) - kd * east
+    accel_forward = accel_north * cos_yaw + accel_east * sin_yaw
+    accel_right = -accel_north * sin_yaw + accel_east * cos_yaw
+
+    max_tilt = gains[G.MAX_TILT]
+    reference_gravity = gravity if gravity > 0.0 else 1.0
+    pitch_des = math.atan(-accel_forward / reference_gravity)
+    pitch_des = min(max(pitch_des, -max_tilt), max_tilt)
+    roll_des = math.atan(accel_right * math.cos(pitch_des) / reference_gravity)
+    roll_des = min(max(roll_des, -max_tilt), max_tilt)
+
+    # altitude = −z, climb rate = −down
+    accel_up = gains[G.ALTITUDE_KP] * (state[2] - z_ref) + gains[G.ALTITUDE_KD] * down
+    tilt = max(cos_roll * cos_pitch, 0.1)  # past ~84° of tilt thrust cannot hold altitude anyway
+    thrust = mass * (gravity + accel_up) / tilt
+    lowest = 4.0 * thrust_coefficient * params[P.ROTOR_SPEED_MIN] ** 2
+    highest = 4.0 * thrust_coefficient * params[P.ROTOR_SPEED_MAX] ** 2
+    if gains[G.IDEAL] != 0.0:
+        lowest = 0.0
+        highest = math.inf
+    thrust = min(max(thrust, lowest), highest)
+    return roll_des, pitch_des, thrust
+
+
+@jit
+def _signed_sqrt(value: float) -> float:
+    return math.sqrt(value) if value >= 0.0 else -math.sqrt(-value)
+
+
+@jit
+def control(
+    state: np.ndarray, setpoint: np.ndarray, mode: int, params: np.ndarray, gains: np.ndarray,
+    memory: np.ndarray, references: np.ndarray, inputs: np.ndarray, rotor_command: np.ndarray,
+) -> bool:
+    """Run the controller once for ``state``: fills the references, the inputs u1..u4 and the
+    rotor command, advances the outer loop's memory, and returns whether the mixer saturated."""
+    ratio = density_ratio(params, state[2])
+    thrust_coefficient = params[P.THRUST_COEFFICIENT] * ratio
+    arm = params[P.ARM_LENGTH]
+    drag = params[P.DRAG_COEFFICIENT] * ratio
+    if mode == ATTITUDE_MODE:
+        references[0] = math.nan
+        references[1] = math.nan
+        references[2] = math.nan
+        roll_ref = setpoint[0]
+        pitch_ref = setpoint[1]
+        yaw_ref = setpoint[2]
+        thrust = setpoint[3]
+    else:
+        references[0] = setpoint[0]
+        references[1] = setpoint[1]
+        references[2] = setpoint[2]
+        yaw_ref = setpoint[3]
+        if memory[G.MEMORY_COUNTDOWN] <= 0.0:
+            roll_des, pitch_des, thrust_des = position_loop(
+                state, setpoint[0], setpoint[1], setpoint[2], params, gains, thrust_coefficient
+            )
+            memory[G.MEMORY_ROLL] = roll_des
+            memory[G.MEMORY_PITCH] = pitch_des
+            memory[G.MEMORY_THRUST] = thrust_des
+            memory[G.MEMORY_COUNTDOWN] = gains[G.OUTER_EVERY]
+        memory[G.MEMORY_COUNTDOWN] -= 1.0
+        roll_ref = memory[G.MEMORY_ROLL]
+        pitch_ref = memory[G.MEMORY_PITCH]
+        thrust = memory[G.MEMORY_THRUST]
+    references[3] = roll_ref
+    references[4] = pitch_ref
+    references[5] = yaw_ref
+    u2, u3, u4 = attitude_torques(state, roll_ref, pitch_ref, yaw_ref, gains)
+    inputs[0] = thrust
+    inputs[1] = u2
+    inputs[2] = u3
+    inputs[3] = u4
+    if gains[G.IDEAL] != 0.0:
+        # no rotors: log the rotor speeds the inputs would need, negative where Ω² would be
+        s1, s2, s3, s4 = squared_speeds_from_inputs(thrust, u2, u3, u4, thrust_coefficient, arm,
+                                                    drag)
+        rotor_command[0] = _signed_sqrt(s1)
+        rotor_command[1] = _signed_sqrt(s2)
+        rotor_command[2] = _signed_sqrt(s3)
+        rotor_command[3] = _signed_sqrt(s4)
+        return False
+    return saturating_rotor_speeds(thrust, u2, u3, u4, thrust_coefficient, arm, drag,
+                                   params[P.ROTOR_SPEED_MIN], params[P.ROTOR_SPEED_MAX],
+                                   rotor_command)

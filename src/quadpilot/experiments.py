@@ -1,0 +1,88 @@
+"""The paper's unit-step experiments (Figs. 4–8, and altitude)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import numpy as np
+
+from quadpilot.control import Controller
+from quadpilot.core import state as S
+from quadpilot.environment import Environment
+from quadpilot.errors import InputError
+from quadpilot.flight import Flight
+from quadpilot.metrics import StepInfo, step_info
+from quadpilot.simulation import Simulation
+from quadpilot.vehicle import Vehicle
+
+Axis = Literal["roll", "pitch", "yaw", "x", "y", "altitude"]
+AXES: tuple[Axis, ...] = get_args(Axis)
+ATTITUDE_AXES = ("roll", "pitch", "yaw")
+
+# Where each axis is logged: its column in the flight file and its reference column.
+RESPONSE_COLUMN = {"roll": "roll", "pitch": "pitch", "yaw": "yaw", "x": "x", "y": "y",
+                   "altitude": "altitude"}
+REFERENCE_COLUMN = {axis: f"{column}_ref" for axis, column in RESPONSE_COLUMN.items()}
+UNITS = {"roll": "rad", "pitch": "rad", "yaw": "rad", "x": "m", "y": "m", "altitude": "m"}
+DEFAULT_DURATION = {"roll": 5.0, "pitch": 5.0, "yaw": 5.0, "x": 10.0, "y": 10.0,
+                    "altitude": 10.0}
+START_ALTITUDE = 10.0  # m: the experiments start hovering here, at rest
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """A step experiment: what was flown and its figures."""
+
+    axis: Axis
+    size: float
+    ideal: bool
+    flight: Flight
+    info: StepInfo
+
+    @property
+    def response(self) -> np.ndarray:
+        return self.flight.column(RESPONSE_COLUMN[self.axis])
+
+
+def step_experiment(
+    axis: Axis,
+    size: float = 1.0,
+    *,
+    ideal: bool = False,
+    duration: float | None = None,
+    vehicle: Vehicle | None = None,
+    controller: Controller | None = None,
+    environment: Environment | None = None,
+    dt: float = 0.001,
+) -> StepResult:
+    """Fly a step of ``size`` (rad or m) in one axis from a hover at 10 m, at t = 0.
+
+    Attitude steps (roll, pitch, yaw) fly the inner loop alone with the thrust held at the
+    weight; position and altitude steps fly the whole cascade.  With ``ideal`` the controller's
+    u1..u4 are applied exactly, with no rotor limits.  The flight fails with
+    :class:`~quadpilot.errors.FlightDiverged` only if the numbers do.
+    """
+    if axis not in AXES:
+        raise InputError(f"unknown step axis {axis!r} (choose from {', '.join(AXES)})")
+    if not np.isfinite(size) or size == 0.0:
+        raise InputError(f"step size must be a finite, non-zero number, got {size}")
+    vehicle = vehicle if vehicle is not None else Vehicle.preset("luukkonen2011")
+    state0 = np.zeros(S.RIGID_BODY_SIZE)
+    state0[S.Z] = -START_ALTITUDE
+    simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
+                            dt=dt, ideal=ideal)
+    seconds = DEFAULT_DURATION[axis] if duration is None else duration
+    if axis in ATTITUDE_AXES:
+        attitude = np.zeros(3)
+        attitude[ATTITUDE_AXES.index(axis)] = size
+        simulation.run(attitude, seconds, mode="attitude")
+    else:
+        setpoint = np.array([0.0, 0.0, START_ALTITUDE, 0.0])
+        setpoint[("x", "y", "altitude").index(axis)] += size
+        simulation.run(setpoint, seconds, mode="position")
+    flight = simulation.flight()
+    response = flight.column(RESPONSE_COLUMN[axis])
+    initial = float(response[0])
+    info = step_info(flight.t, response, target=initial + size, initial=initial)
+    return StepResult(axis=axis, size=size, ideal=ideal, flight=flight, info=info)
