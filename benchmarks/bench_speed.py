@@ -6,8 +6,10 @@
 Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at dt = 1 ms, the same
 flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
 way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio; a
-60 s closed-loop flight (cascade PD toward a set-point schedule); and the compile time of a first
-call and the start time with the cache warm.  Numbers, never pass/fail:
+60 s closed-loop flight (cascade PD toward a set-point schedule); the paper-square mission end
+to end through the Python guidance loop (simulated seconds per wall second) and the wall time of
+``quadpilot fly`` from the shell, cold (empty compile cache) and warm; and the compile time of a
+first call and the start time with the cache warm.  Numbers, never pass/fail:
 this machine is shared and noisy, so each timing is the best of several repeats.
 """
 
@@ -125,6 +127,20 @@ def start_times() -> tuple[float, float]:
     return runs[0], min(runs[1:])
 
 
+def shell_fly_times() -> tuple[float, float]:
+    """Wall time of ``quadpilot fly paper-square`` from the shell, empty cache then warm."""
+    with tempfile.TemporaryDirectory() as scratch:
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(scratch, "cache")}
+        times = []
+        for run in range(3):
+            started = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "quadpilot", "fly", "paper-square", "--out",
+                            os.path.join(scratch, f"out{run}")], env=env, check=True,
+                           capture_output=True)
+            times.append(time.perf_counter() - started)
+    return times[0], min(times[1:])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter flights, fewer repeats")
@@ -154,6 +170,15 @@ def main() -> None:
         closed = best_of(repeats, closed_loop_runner(vehicle, environment, state0, setpoints))
         print(f"closed loop (cascade PD), {seconds:g} s flight, atmosphere={atmosphere:8s}"
               f" {steps / closed:12,.0f} steps/s  ({seconds / closed:,.0f}x real time)")
+
+    qp.fly("paper-square")  # compiled and warm
+    mission_wall = best_of(repeats, lambda: qp.fly("paper-square"))
+    simulated = float(qp.fly("paper-square").t[-1])
+    print(f"paper-square mission through the guidance loop ({simulated:.1f} s simulated):"
+          f" {simulated / mission_wall:,.0f}x real time ({mission_wall * 1e3:.0f} ms)")
+    cold_fly, warm_fly = shell_fly_times()
+    print(f"`quadpilot fly` from the shell (import, fly, write log and figures): cold"
+          f" {cold_fly:.2f} s, warm {warm_fly:.2f} s")
 
     environment = qp.Environment(atmosphere="coesa76")
     schedule = rotor_schedule(vehicle, environment, seconds)

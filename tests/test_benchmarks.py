@@ -14,5 +14,6 @@ def test_speed_benchmark_runs_and_reports_every_figure() -> None:
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr
     for line in ("first call, empty cache", "cache warm", "atmosphere=coesa76",
-                 "atmosphere=none", "solve_ivp", "faster"):
+                 "atmosphere=none", "solve_ivp", "faster", "paper-square mission",
+                 "`quadpilot fly` from the shell"):
         assert line in result.stdout

@@ -11,6 +11,8 @@ from quadpilot.control import Controller
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, QuadpilotError
 from quadpilot.flight import Flight
+from quadpilot.mission import fly
+from quadpilot.scenario import Scenario, load_scenario
 from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
 from quadpilot.vehicle import Vehicle
 
@@ -26,10 +28,13 @@ __all__ = [
     "FlightDiverged",
     "InputError",
     "QuadpilotError",
+    "Scenario",
     "Simulation",
     "Vehicle",
     "__version__",
+    "fly",
     "fly_to",
     "hold_attitude",
+    "load_scenario",
     "open_loop",
 ]

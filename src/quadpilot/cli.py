@@ -21,6 +21,8 @@ from quadpilot.errors import FlightDiverged, InputError, describe_validation_err
 from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
 from quadpilot.io import staged_directory, write_json
+from quadpilot.mission import fly as fly_mission
+from quadpilot.scenario import built_in_scenarios, load_scenario, scenario_schema
 from quadpilot.simulation import open_loop
 from quadpilot.vehicle import DEFAULT_PRESET, PRESETS, Vehicle
 
@@ -261,6 +263,77 @@ def step(
                   + (", step.png" if result is not None else ""), highlight=False)
     if failure is not None:
         _fail(str(failure), EXIT_FLIGHT_FAILED)
+
+
+DEFAULT_SCENARIO = "paper-square"
+
+
+@app.command(help=(
+    "Fly a scenario from take-off to its last waypoint and write flight.csv, summary.json and "
+    "the figures (track.png in the style of the paper's Fig. 9, time.png, track3d.png). "
+    "SCENARIO is a built-in name (see `quadpilot scenarios`) or a YAML file. An existing, "
+    "non-empty output folder is refused unless --force replaces it whole. Exit code 0 when every "
+    "waypoint was reached, 1 when the flight ran out of time or failed numerically (the log and "
+    "summary are written all the same), 2 for bad input."
+))
+def fly(
+    scenario: Annotated[
+        str, typer.Argument(help="Built-in scenario name or path to a scenario YAML file.")
+    ] = DEFAULT_SCENARIO,
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder [default: quadpilot-out/<scenario name>].")
+    ] = None,
+    force: ForceOption = False,
+    parquet: Annotated[
+        bool, typer.Option(help="Also write flight.parquet (needs quadpilot[parquet]).")
+    ] = False,
+) -> None:
+    """The ``fly`` command (help above)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with _bad_input_is_one_line(scenario):
+        plan = load_scenario(scenario)
+        folder_path = out if out is not None else Path("quadpilot-out") / plan.name
+        with staged_directory(folder_path, force=force) as folder:
+            with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                          TextColumn("{task.completed:.1f} / {task.total:.0f} s simulated"),
+                          TimeElapsedColumn(), console=console, transient=True,
+                          disable=not console.is_terminal) as bar:
+                task = bar.add_task(f"flying {plan.name}", total=plan.simulation.time_limit)
+                flight = fly_mission(plan, progress=lambda now: bar.update(task, completed=now))
+            summary = flight.summary()
+            _write_flight(flight, folder, parquet)
+            write_json(folder / "summary.json", summary)
+            flight.save_figures(folder)
+    table = Table("", "", show_header=False, box=None)
+    for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
+                "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
+                "wall_time_s"):
+        value = summary[key]
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        if key == "waypoints_reached":
+            shown = f"{value} of {summary['waypoints']}"
+        table.add_row(key, shown)
+    console.print(table)
+    console.print(f"wrote {folder_path}/ flight.csv, summary.json, track.png, time.png, "
+                  "track3d.png", highlight=False)
+    if flight.status != "completed":
+        _fail(f"{plan.name}: {flight.message}", EXIT_FLIGHT_FAILED)
+
+
+@app.command(help="List the built-in scenarios.")
+def scenarios() -> None:
+    """The ``scenarios`` command."""
+    for name, description in built_in_scenarios().items():
+        console.print(f"[bold]{name}[/bold]: {description}", highlight=False)
+
+
+@app.command(help="Print the JSON Schema of the scenario file format, for editors.")
+def schema() -> None:
+    """The ``schema`` command."""
+    import json
+
+    print(json.dumps(scenario_schema(), indent=2))
 
 
 def main() -> None:

@@ -31,9 +31,8 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from quadpilot._types import NonNegative, Number, Positive
 from quadpilot.core import gains as G
-
-NonNegative = Annotated[float, Field(ge=0.0)]
 
 
 class _Strict(BaseModel):
@@ -61,7 +60,7 @@ class PositionGains(_Strict):
 
     kp: NonNegative
     kd: NonNegative
-    max_tilt: Annotated[float, Field(gt=0.0, le=math.radians(80.0))] = Field(
+    max_tilt: Annotated[Number, Field(gt=0.0, le=math.radians(80.0))] = Field(
         default=math.radians(30.0), description="limit on desired roll and pitch, rad"
     )
 
@@ -80,7 +79,7 @@ class Controller(_Strict):
     attitude: AttitudeGains
     position: PositionGains
     altitude: AltitudeGains
-    outer_loop_rate: Annotated[float, Field(gt=0.0)] | None = Field(
+    outer_loop_rate: Positive | None = Field(
         default=None, description="rate of the position loop, Hz; None = every simulation step"
     )
 

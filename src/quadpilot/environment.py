@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from quadpilot._types import NonNegative, Number
 from quadpilot.core import atmosphere as _atmosphere
 
 # The 1976 standard is defined from −5 km to 1000 km; fluids' layered model (and ours) to 86 km.
@@ -24,7 +25,7 @@ class Environment(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    gravity: Annotated[float, Field(ge=0.0)] = Field(
+    gravity: NonNegative = Field(
         default=_atmosphere.STANDARD_GRAVITY,
         description="gravitational acceleration, m/s² (0 switches it off)",
     )
@@ -32,7 +33,7 @@ class Environment(BaseModel):
         default="coesa76", description="air density model: US Standard Atmosphere 1976, or none"
     )
     origin_elevation: Annotated[
-        float, Field(ge=ELEVATION_RANGE[0], le=ELEVATION_RANGE[1])
+        Number, Field(ge=ELEVATION_RANGE[0], le=ELEVATION_RANGE[1])
     ] = Field(default=0.0, description="height of the NED origin above mean sea level, m")
 
     def density(self, altitude: float) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -14,12 +14,25 @@ from quadpilot.environment import Environment
 from quadpilot.io import atomic_write
 from quadpilot.vehicle import Vehicle
 
+if TYPE_CHECKING:
+    from quadpilot.scenario import Scenario
+
 CORE_COLUMNS = (
     "t", "x", "y", "z", "altitude", "u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw",
     "omega1", "omega2", "omega3", "omega4",
 )
 
-Status = Literal["completed", "diverged"]
+Status = Literal["completed", "diverged", "time_limit"]
+
+
+@dataclass(frozen=True)
+class MissionRecord:
+    """What a mission flight knows beyond its log: the scenario it flew and what happened."""
+
+    scenario: Scenario
+    reached_times: tuple[float, ...]  # when each waypoint was reached, s
+    finished_at: float | None  # when the last waypoint was reached, s
+    wall_time_s: float
 
 
 @dataclass(frozen=True)
@@ -30,8 +43,9 @@ class Flight:
     ``[x, y, z, u, v, w, p, q, r, roll, pitch, yaw]`` (NED m, FRD m/s and rad/s, rad);
     ``rotor_speeds`` is (n, 4), the speeds the rotors actually turned at, rad/s.  ``channels`` holds
     any further logged signals, one (n,) array each, written after the core columns.
-    ``status`` is ``"completed"``, or ``"diverged"`` with the reason in ``message``; a diverged
-    flight holds every good sample up to the failure.
+    ``status`` is ``"completed"``, ``"time_limit"`` (a mission that ran out of time) or
+    ``"diverged"``, with the reason in ``message``; a diverged flight holds every good sample up
+    to the failure.  ``mission`` is set for flights of a scenario (:func:`quadpilot.fly`).
     """
 
     t: np.ndarray
@@ -43,6 +57,7 @@ class Flight:
     status: Status = "completed"
     message: str = ""
     channels: dict[str, np.ndarray] = field(default_factory=dict)
+    mission: MissionRecord | None = None
 
     def __post_init__(self) -> None:
         n = self.t.shape[0]
@@ -97,6 +112,27 @@ class Flight:
                            comments="")
 
         return atomic_write(path, write)
+
+    def summary(self) -> dict[str, Any]:
+        """The mission summary (see :func:`quadpilot.metrics.mission_summary`)."""
+        from quadpilot.metrics import mission_summary
+
+        return mission_summary(self)
+
+    def to_pandas(self) -> Any:
+        """The log as a pandas DataFrame indexed by time; needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_pandas needs pandas: pip install pandas") from None
+        table = self.table()
+        return pd.DataFrame(table).set_index("t")
+
+    def save_figures(self, folder: str | os.PathLike[str]) -> list[Path]:
+        """Draw the mission figures into ``folder`` (:func:`quadpilot.plots.mission_figures`)."""
+        from quadpilot.plots import mission_figures
+
+        return mission_figures(self, Path(folder))
 
     def to_parquet(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as Parquet; needs the optional extra ``quadpilot[parquet]`` (pyarrow)."""

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from quadpilot.flight import Flight
 
 
 @dataclass(frozen=True)
@@ -103,3 +108,95 @@ def step_info(
         peak_time=float(times[peak_index]),
         band=band,
     )
+
+
+def distance_to_polyline(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """The distance (m) from each of ``points`` (n, d) to the polyline through ``vertices``
+    (m, d), in as many dimensions as the arrays have columns."""
+    points = np.asarray(points, dtype=np.float64)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    best = np.full(points.shape[0], np.inf)
+    if vertices.shape[0] == 1:
+        return np.asarray(np.linalg.norm(points - vertices[0], axis=1))
+    for start, end in itertools.pairwise(vertices):
+        along = end - start
+        length2 = float(along @ along)
+        if length2 == 0.0:
+            nearest = np.broadcast_to(start, points.shape)
+        else:
+            fraction = np.clip((points - start) @ along / length2, 0.0, 1.0)
+            nearest = start + fraction[:, None] * along
+        np.minimum(best, np.linalg.norm(points - nearest, axis=1), out=best)
+    return best
+
+
+def hurdle_clearance(flight: Flight) -> tuple[np.ndarray, int]:
+    """Per sample, the smallest horizontal distance (m) from the vehicle to any hurdle it is not
+    above (negative inside one), and which hurdle that is; +inf with no hurdle around."""
+    import shapely
+
+    assert flight.mission is not None
+    hurdles = flight.mission.scenario.hurdles
+    x = flight.states[:, 0]
+    y = flight.states[:, 1]
+    clearance = np.full(len(flight), np.inf)
+    nearest = np.full(len(flight), -1)
+    altitude = flight.altitude
+    for index, hurdle in enumerate(hurdles):
+        polygon = hurdle.polygon()
+        distance = shapely.distance(polygon.exterior, shapely.points(x, y))
+        inside = shapely.contains_xy(polygon, x, y)
+        signed = np.where(inside, -distance, distance)
+        if hurdle.height is not None:
+            signed = np.where(altitude < hurdle.height, signed, np.inf)
+        closer = signed < clearance
+        clearance = np.where(closer, signed, clearance)
+        nearest = np.where(closer, index, nearest)
+    return clearance, nearest  # type: ignore[return-value]
+
+
+def mission_summary(flight: Flight) -> dict[str, Any]:
+    """The figures of a mission flight, as written to ``summary.json``.
+
+    Cross-track distances are measured in 3-D from the flown track to the planned route (the
+    start, then every waypoint in order, joined by straight legs), over the whole flight.
+    ``min_clearance_m`` is the smallest horizontal distance from the track to a hurdle it is not
+    above (negative if inside one), None without hurdles.
+    """
+    if flight.mission is None:
+        raise ValueError("summary() needs a mission flight (from quadpilot.fly)")
+    mission = flight.mission
+    scenario = mission.scenario
+    route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+    track = np.column_stack([flight.states[:, 0], flight.states[:, 1], flight.altitude])
+    cross_track = distance_to_polyline(track, route)
+    steps = np.diff(track, axis=0)
+    tilt = np.degrees(np.arccos(np.clip(np.cos(flight.states[:, 9]) * np.cos(flight.states[:, 10]),
+                                        -1.0, 1.0)))
+    saturated = flight.channels.get("saturated")
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "status": flight.status,
+        "reason": flight.message or None,
+        "reached_all_waypoints": len(mission.reached_times) == len(scenario.waypoints),
+        "waypoints_reached": len(mission.reached_times),
+        "waypoints": len(scenario.waypoints),
+        "flight_time_s": float(mission.finished_at if mission.finished_at is not None
+                               else flight.t[-1]),
+        "simulated_time_s": float(flight.t[-1]),
+        "path_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
+        "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
+        "max_cross_track_m": float(cross_track.max()),
+        "max_tilt_deg": float(tilt.max()),
+        "saturated_fraction": float(np.mean(saturated > 0.5)) if saturated is not None else 0.0,
+        "collided": False,
+        "min_clearance_m": None,
+        "wall_time_s": mission.wall_time_s,
+    }
+    if scenario.hurdles:
+        clearance, _ = hurdle_clearance(flight)
+        finite_clearance = clearance[np.isfinite(clearance)]
+        if finite_clearance.size:
+            summary["min_clearance_m"] = float(finite_clearance.min())
+            summary["collided"] = bool(finite_clearance.min() < 0.0)
+    return summary

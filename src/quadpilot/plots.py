@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -13,6 +14,7 @@ from quadpilot.io import atomic_write
 
 if TYPE_CHECKING:
     from quadpilot.experiments import StepResult
+    from quadpilot.flight import Flight
 
 
 def _pyplot() -> Any:
@@ -105,3 +107,124 @@ def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     bottom.legend(loc="upper right", ncol=5, fontsize="small")
     figure.tight_layout()
     return save_figure(figure, path)
+
+
+def _thinned(flight: Flight, points: int = 4000) -> Flight:
+    """Every k-th sample of a long flight, for drawing: a line of more points than a figure has
+    pixels only costs time."""
+    step = max(1, len(flight) // points)
+    if step == 1:
+        return flight
+    keep = np.unique(np.concatenate([np.arange(0, len(flight), step), [len(flight) - 1]]))
+    return dataclasses.replace(
+        flight, t=flight.t[keep], states=flight.states[keep],
+        rotor_speeds=flight.rotor_speeds[keep],
+        channels={name: values[keep] for name, values in flight.channels.items()})
+
+
+def _planned_route(flight: Flight) -> np.ndarray:
+    assert flight.mission is not None
+    scenario = flight.mission.scenario
+    return np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+
+
+def _draw_hurdles(axes: Any, flight: Flight) -> None:
+    assert flight.mission is not None
+    scenario = flight.mission.scenario
+    for index, hurdle in enumerate(scenario.hurdles):
+        corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
+        axes.fill(corners[:, 0], corners[:, 1], color="0.55", alpha=0.6,
+                  label="hurdles" if index == 0 else None)
+        center = corners[:-1].mean(axis=0)
+        axes.annotate(scenario.hurdle_name(index), center, ha="center", va="center",
+                      fontsize="small")
+
+
+def plot_track(flight: Flight, path: str | os.PathLike[str]) -> Path:
+    """The paper's Fig. 9: the x-y track over the planned route, roll and pitch below it."""
+    plt = _pyplot()
+    route = _planned_route(flight)
+    figure = plt.figure(figsize=(8, 9))
+    grid = figure.add_gridspec(3, 1, height_ratios=[3, 1, 1])
+    track = figure.add_subplot(grid[0])
+    _draw_hurdles(track, flight)
+    # x north is drawn up and y east to the right, as on a map
+    track.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
+    track.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
+    track.set_xlabel("y (east) [m]")
+    track.set_ylabel("x (north) [m]")
+    track.set_aspect("equal", adjustable="datalim")
+    track.grid(alpha=0.3)
+    track.legend(loc="best", fontsize="small")
+    assert flight.mission is not None
+    track.set_title(f"{flight.mission.scenario.name}: trajectory tracking ({flight.status})")
+    for row, (name, label) in enumerate((("roll", "roll"), ("pitch", "pitch")), start=1):
+        axes = figure.add_subplot(grid[row])
+        axes.plot(flight.t, np.degrees(flight.column(name)), lw=1.2)
+        axes.set_ylabel(f"{label} [deg]")
+        axes.grid(alpha=0.3)
+        if row == 2:
+            axes.set_xlabel("time [s]")
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+def plot_time_history(flight: Flight, path: str | os.PathLike[str]) -> Path:
+    """Altitude, attitude and rotor speeds against time, with their references."""
+    plt = _pyplot()
+    figure, (height, attitude, rotors) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    height.plot(flight.t, flight.column("altitude_ref"), "k--", lw=1, label="reference")
+    height.plot(flight.t, flight.altitude, "tab:blue", lw=1.5, label="altitude")
+    height.set_ylabel("altitude [m]")
+    height.legend(loc="best", fontsize="small")
+    for name, colour in (("roll", "tab:blue"), ("pitch", "tab:orange"), ("yaw", "tab:green")):
+        attitude.plot(flight.t, np.degrees(flight.column(name)), colour, lw=1.2, label=name)
+    attitude.set_ylabel("attitude [deg]")
+    attitude.legend(loc="best", fontsize="small", ncol=3)
+    for k in range(4):
+        rotors.plot(flight.t, flight.rotor_speeds[:, k], lw=1, label=f"Ω{k + 1}")
+    _shade_saturation(rotors, flight.t, flight.column("saturated"))
+    rotors.set_ylabel("rotor speed [rad/s]")
+    rotors.set_xlabel("time [s]")
+    rotors.legend(loc="best", fontsize="small", ncol=5)
+    for axes in (height, attitude, rotors):
+        axes.grid(alpha=0.3)
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+def plot_3d(flight: Flight, path: str | os.PathLike[str]) -> Path:
+    """A 3-D view of the flown track, the planned route and the hurdles (as prisms)."""
+    plt = _pyplot()
+    route = _planned_route(flight)
+    figure = plt.figure(figsize=(8, 7))
+    axes = figure.add_subplot(projection="3d")
+    assert flight.mission is not None
+    scenario = flight.mission.scenario
+    top = max(float(flight.altitude.max()), float(route[:, 2].max())) + 2.0
+    for hurdle in scenario.hurdles:
+        corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
+        ceiling = hurdle.height if hurdle.height is not None else top
+        for z in (0.0, ceiling):
+            axes.plot(corners[:, 1], corners[:, 0], z, color="0.45", lw=1)
+        for corner in corners[:-1]:
+            axes.plot([corner[1]] * 2, [corner[0]] * 2, [0.0, ceiling], color="0.45", lw=1)
+    axes.plot(route[:, 1], route[:, 0], route[:, 2], "k--", lw=1, marker="o", ms=4,
+              label="planned route")
+    axes.plot(flight.states[:, 1], flight.states[:, 0], flight.altitude, "tab:blue", lw=1.6,
+              label="flown")
+    axes.set_xlabel("y (east) [m]")
+    axes.set_ylabel("x (north) [m]")
+    axes.set_zlabel("altitude [m]")
+    axes.legend(loc="upper left", fontsize="small")
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
+MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
+
+
+def mission_figures(flight: Flight, folder: Path) -> list[Path]:
+    """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png."""
+    thin = _thinned(flight)
+    return [draw(thin, folder / name) for name, draw in MISSION_FIGURES.items()]

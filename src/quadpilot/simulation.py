@@ -13,7 +13,8 @@ from quadpilot.control import Controller
 from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
-from quadpilot.core.control import ATTITUDE_MODE, POSITION_MODE, control
+from quadpilot.core import trajectory as T
+from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
 from quadpilot.core.loop import fly_closed_loop, fly_open_loop
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError
@@ -173,9 +174,11 @@ class Simulation:
     goes and :meth:`flight` returns it.
 
     Set-points are, in ``"position"`` mode, ``[x, y, altitude, yaw]`` (m north, m east, m above
-    the origin, rad); in ``"attitude"`` mode ``[roll, pitch, yaw]`` (rad) with the thrust held at
-    ``thrust`` (default: the weight, m·g), which exercises the inner loop alone.  Either is one row
-    for the whole block or one row per step.  With ``ideal`` the controller's u1..u4 are applied
+    the origin, rad), optionally with the reference's ``velocity`` (m/s) and ``acceleration``
+    (m/s²) as ``[north, east, up]`` for the controller to feed forward (a moving set-point); in
+    ``"attitude"`` mode ``[roll, pitch, yaw]`` (rad) with the thrust held at ``thrust`` (default:
+    the weight, m·g), which exercises the inner loop alone.  Each is one row for the whole block
+    or one row per step.  With ``ideal`` the controller's u1..u4 are applied
     exactly, with no rotor and no limit (not even Ω² ≥ 0), as the paper's figures imply.
     """
 
@@ -254,30 +257,53 @@ class Simulation:
         """The current 12-entry state (a copy)."""
         return np.array(self._states[self._rows - 1, : S.RIGID_BODY_SIZE])
 
-    def _kernel_setpoints(self, setpoints: ArrayLike, mode: SetpointMode, n_steps: int,
-                          thrust: float | None) -> tuple[np.ndarray, int]:
-        values = np.asarray(setpoints, dtype=np.float64)
-        width = 4 if mode == "position" else 3
-        if values.shape == (width,):
-            values = values.reshape(1, width)
-        elif values.ndim != 2 or values.shape != (n_steps, width):
-            layout = "[x, y, altitude, yaw]" if mode == "position" else "[roll, pitch, yaw]"
+    @staticmethod
+    def _validated_rows(values: ArrayLike | None, width: int, n_steps: int, name: str,
+                        layout: str) -> np.ndarray | None:
+        if values is None:
+            return None
+        array = np.asarray(values, dtype=np.float64)
+        if array.shape == (width,):
+            array = array.reshape(1, width)
+        elif array.ndim != 2 or array.shape != (n_steps, width):
             raise InputError(
-                f"{mode} set-points must be ({width},) or (n_steps, {width}) = ({n_steps}, "
-                f"{width}) rows of {layout}, got shape {values.shape}"
+                f"{name} must be ({width},) or (n_steps, {width}) = ({n_steps}, {width}) rows of "
+                f"{layout}, got shape {array.shape}"
             )
-        if not np.all(np.isfinite(values)):
-            row = int(np.argwhere(~np.isfinite(values))[0][0])
-            raise InputError(f"set-point row {row} is not finite: {values[row].tolist()}")
-        kernel = np.empty((values.shape[0], 4))
-        if mode == "position":
-            kernel[:] = values
-            kernel[:, 2] = -values[:, 2]  # altitude up → z down
-            return kernel, POSITION_MODE
-        weight = self.vehicle.mass * self.environment.gravity
-        kernel[:, :3] = values
-        kernel[:, 3] = weight if thrust is None else thrust
-        return kernel, ATTITUDE_MODE
+        if not np.all(np.isfinite(array)):
+            row = int(np.argwhere(~np.isfinite(array))[0][0])
+            raise InputError(f"{name} row {row} is not finite: {array[row].tolist()}")
+        return array
+
+    def _kernel_setpoints(
+        self, setpoints: ArrayLike, mode: SetpointMode, n_steps: int, thrust: float | None,
+        velocity: ArrayLike | None, acceleration: ArrayLike | None,
+    ) -> tuple[np.ndarray, int]:
+        if mode == "attitude":
+            angles = self._validated_rows(setpoints, 3, n_steps, "attitude set-points",
+                                          "[roll, pitch, yaw]")
+            assert angles is not None
+            if velocity is not None or acceleration is not None:
+                raise InputError("velocity and acceleration feed-forward need position mode")
+            kernel = np.zeros((angles.shape[0], SETPOINT_SIZE))
+            kernel[:, :3] = angles
+            weight = self.vehicle.mass * self.environment.gravity
+            kernel[:, 3] = weight if thrust is None else thrust
+            return kernel, ATTITUDE_MODE
+        position = self._validated_rows(setpoints, 4, n_steps, "position set-points",
+                              "[x, y, altitude, yaw]")
+        moving = [self._validated_rows(values, 3, n_steps, name, "[north, east, up]")
+                  for values, name in ((velocity, "velocity"), (acceleration, "acceleration"))]
+        assert position is not None
+        rows = max([position.shape[0]] + [m.shape[0] for m in moving if m is not None])
+        kernel = np.zeros((rows, SETPOINT_SIZE))
+        kernel[:, :4] = position
+        kernel[:, 2] = -kernel[:, 2]  # altitude up → z down
+        for first, values in zip((4, 7), moving, strict=True):
+            if values is not None:
+                kernel[:, first : first + 3] = values
+                kernel[:, first + 2] = -kernel[:, first + 2]  # up → down
+        return kernel, POSITION_MODE
 
     def run(
         self,
@@ -286,6 +312,8 @@ class Simulation:
         *,
         mode: SetpointMode = "position",
         thrust: float | None = None,
+        velocity: ArrayLike | None = None,
+        acceleration: ArrayLike | None = None,
     ) -> None:
         """Fly ``duration`` seconds (a whole number of steps) toward ``setpoints``.
 
@@ -293,10 +321,53 @@ class Simulation:
         simulation then refuses to go on, and :meth:`flight` still returns the log up to the
         failure.
         """
+        n_steps = step_count(duration, self.dt)
+        kernel_setpoints, kernel_mode = self._kernel_setpoints(setpoints, mode, n_steps, thrust,
+                                                               velocity, acceleration)
+        self._advance(kernel_setpoints, kernel_mode, n_steps)
+
+    def leg(self, start: ArrayLike, end: ArrayLike, *, speed: float, acceleration: float,
+            yaw: float = 0.0) -> np.ndarray:
+        """The description of a straight leg from ``start`` to ``end`` (``[x, y, altitude]``, m),
+        flown from rest to rest at ``speed`` (m/s) with ``acceleration`` (m/s²), for
+        :meth:`run_leg`."""
+        begin = np.asarray(start, dtype=np.float64)
+        finish = np.asarray(end, dtype=np.float64)
+        if begin.shape != (3,) or finish.shape != (3,) or not (
+            np.all(np.isfinite(begin)) and np.all(np.isfinite(finish))
+        ):
+            raise InputError("a leg's start and end must be three finite numbers [x, y, altitude]")
+        if not (speed > 0.0 and acceleration > 0.0 and math.isfinite(speed + acceleration)):
+            raise InputError("a leg's speed and acceleration must be positive numbers")
+        row = np.zeros(SETPOINT_SIZE)
+        row[T.LEG_START : T.LEG_START + 3] = begin * [1.0, 1.0, -1.0]
+        delta = (finish - begin) * [1.0, 1.0, -1.0]
+        length = float(np.linalg.norm(delta))
+        if length > 0.0:
+            row[T.LEG_DIRECTION : T.LEG_DIRECTION + 3] = delta / length
+        row[T.LEG_YAW] = yaw
+        row[T.LEG_LENGTH] = length
+        row[T.LEG_SPEED] = speed
+        row[T.LEG_ACCELERATION] = acceleration
+        return row
+
+    @staticmethod
+    def leg_duration(leg: np.ndarray) -> float:
+        """How long the moving set-point of ``leg`` takes to reach its end, s."""
+        return float(T.profile_duration(leg[T.LEG_LENGTH], leg[T.LEG_SPEED],
+                                          leg[T.LEG_ACCELERATION]))
+
+    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> None:
+        """Fly ``steps`` steps along ``leg`` (from :meth:`leg`), whose set-point started moving
+        ``since_start`` seconds before this block.  The set-point moves at every step inside the
+        compiled loop; this is the guidance loop's fast path."""
+        row = leg.copy()
+        row[T.LEG_TIME] = since_start
+        self._advance(row.reshape(1, SETPOINT_SIZE), LEG_MODE, steps)
+
+    def _advance(self, kernel_setpoints: np.ndarray, kernel_mode: int, n_steps: int) -> None:
         if self._failure is not None:
             raise InputError(f"the simulation has stopped: {self._failure}")
-        n_steps = step_count(duration, self.dt)
-        kernel_setpoints, kernel_mode = self._kernel_setpoints(setpoints, mode, n_steps, thrust)
         first = self._rows - 1
         self._grow(first + n_steps + 1)
         last = first + n_steps + 1
@@ -306,7 +377,13 @@ class Simulation:
             self._inputs[first:last], self._rotor_commands[first:last],
             self._saturated[first:last],
         )
-        self._last = (kernel_setpoints[-1].copy(), kernel_mode)
+        if kernel_mode == LEG_MODE:  # the final row's set-point: the leg where this block ended
+            final = np.zeros(SETPOINT_SIZE)
+            T.leg_setpoint(kernel_setpoints[0], kernel_setpoints[0, T.LEG_TIME] + n_steps * self.dt,
+                           final)
+            self._last = (final, POSITION_MODE)
+        else:
+            self._last = (kernel_setpoints[-1].copy(), kernel_mode)
         if status == S.STATUS_OK:
             self._rows = last
             return

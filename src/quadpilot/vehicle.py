@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Self
+from typing import Any, Self
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from quadpilot._types import NonNegative, Positive
 from quadpilot.core.atmosphere import SEA_LEVEL_DENSITY, STANDARD_GRAVITY
-
-Positive = Annotated[float, Field(gt=0.0)]
 
 # Rotor speeds are quoted in rad/s everywhere; some sources give coefficients per RPM².
 RPM = 2.0 * math.pi / 60.0  # rad/s per revolution per minute
@@ -38,13 +37,13 @@ class Vehicle(BaseModel):
     inertia: tuple[Positive, Positive, Positive] = Field(
         description="principal moments of inertia (Ixx, Iyy, Izz), kg·m²"
     )
-    rotor_speed_min: Annotated[float, Field(ge=0.0)] = Field(
+    rotor_speed_min: NonNegative = Field(
         default=0.0, description="lowest rotor speed, rad/s"
     )
     rotor_speed_max: Positive | None = Field(
         default=None, description="highest rotor speed, rad/s; None means unlimited"
     )
-    motor_time_constant: Annotated[float, Field(ge=0.0)] = Field(
+    motor_time_constant: NonNegative = Field(
         default=0.0, description="first-order motor lag, s; 0 = rotors reach the command at once"
     )
 
@@ -65,7 +64,7 @@ class Vehicle(BaseModel):
         return self
 
     @classmethod
-    def preset(cls, name: str, **overrides: Any) -> Vehicle:
+    def preset(cls, name: str, /, **overrides: Any) -> Vehicle:
         """A named vehicle from :data:`PRESETS`, with any fields replaced by ``overrides``."""
         try:
             fields = PRESETS[name]["fields"]

@@ -17,9 +17,12 @@ from quadpilot.core._jit import jit
 from quadpilot.core.dynamics import density_ratio
 from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
 
-# Set-point layouts, one row of four numbers per step.
-POSITION_MODE = 0  # [x_ref, y_ref, z_ref (NED), yaw_ref]
-ATTITUDE_MODE = 1  # [roll_ref, pitch_ref, yaw_ref, u1]: the inner loop alone, thrust given
+# Set-point layouts, one row of SETPOINT_SIZE numbers per step.
+POSITION_MODE = 0  # [x, y, z (NED), yaw, velocity (3), acceleration (3), jerk (3)], NED:
+#                    the position reference with its motion, fed forward
+ATTITUDE_MODE = 1  # [roll, pitch, yaw, u1, unused...]: the inner loop alone, thrust given
+LEG_MODE = 2  # one row describing a straight leg (quadpilot.core.trajectory), evaluated each step
+SETPOINT_SIZE = 13  # wide enough for every layout
 
 # Columns of the reference log.
 REFERENCE_COLUMNS = ("x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref")
@@ -33,28 +36,41 @@ def wrap_angle(angle: float) -> float:
 
 @jit
 def attitude_torques(
-    state: np.ndarray, roll_ref: float, pitch_ref: float, yaw_ref: float, gains: np.ndarray
+    state: np.ndarray, roll_ref: float, pitch_ref: float, yaw_ref: float, roll_rate_ref: float,
+    pitch_rate_ref: float, gains: np.ndarray,
 ) -> tuple[float, float, float]:
-    """Inner loop: τ = Kp·(ref − angle) − Kd·rate for roll, pitch and yaw (u2, u3, u4)."""
-    u2 = gains[G.ROLL_KP] * (roll_ref - state[9]) - gains[G.ROLL_KD] * state[6]
-    u3 = gains[G.PITCH_KP] * (pitch_ref - state[10]) - gains[G.PITCH_KD] * state[7]
+    """Inner loop: τ = Kp·(ref − angle) + Kd·(rate_ff − rate) for roll, pitch and yaw (u2..u4).
+
+    The derivative acts on the measured body rate; ``rate_ff`` is the reference's own rate when it
+    is known in advance (a moving set-point), zero otherwise, never a differentiated error.
+    """
+    u2 = gains[G.ROLL_KP] * (roll_ref - state[9]) + gains[G.ROLL_KD] * (roll_rate_ref - state[6])
+    u3 = gains[G.PITCH_KP] * (pitch_ref - state[10]) + gains[G.PITCH_KD] * (
+        pitch_rate_ref - state[7])
     u4 = gains[G.YAW_KP] * wrap_angle(yaw_ref - state[11]) - gains[G.YAW_KD] * state[8]
     return u2, u3, u4
 
 
 @jit
 def position_loop(
-    state: np.ndarray, x_ref: float, y_ref: float, z_ref: float, params: np.ndarray,
-    gains: np.ndarray, thrust_coefficient: float,
-) -> tuple[float, float, float]:
-    """Outer loop: desired roll and pitch (rad) and total thrust u1 (N) from the position errors.
+    state: np.ndarray, setpoint: np.ndarray, params: np.ndarray, gains: np.ndarray,
+    thrust_coefficient: float,
+) -> tuple[float, float, float, float, float]:
+    """Outer loop: desired roll and pitch (rad), total thrust u1 (N) and the desired roll and
+    pitch rates fed forward to the inner loop (rad/s), from the position errors.
 
-    The horizontal PD asks for an acceleration ``a = kp·(ref − position) − kd·velocity`` (NED
-    velocity measured, not differentiated error), rotated into the heading frame; the tilt that
-    gives it is ``pitch = atan(−a_forward/g)``, ``roll = atan(a_right·cos(pitch)/g)``, limited to
-    ``max_tilt``.  The altitude PD asks for a vertical acceleration; u1 adds gravity feed-forward,
-    divides by cos φ cos θ so that the vertical component is what was asked, and is limited to
-    what the rotors can give (``thrust_coefficient`` is b at the current air density).
+    The horizontal PD asks for an acceleration
+    ``a = a_ff + kp·(ref − position) + kd·(v_ff − velocity)``: the derivative acts on the measured
+    NED velocity, not on a differentiated error, and the reference's own velocity and acceleration
+    (zero for a set-point, the motion of a moving one) are fed forward.  It is rotated into the
+    heading frame; the tilt that gives it is ``pitch = atan(−a_forward/g)``,
+    ``roll = atan(a_right·cos(pitch)/g)``, limited to ``max_tilt``.  The reference's jerk gives
+    the rate at which that tilt must change, fed forward so that the slow inner loop does not lag
+    behind a moving set-point (zero for a fixed one, so a set-point jump still gives no
+    derivative kick).  The altitude PD asks for a vertical acceleration; u1 adds gravity
+    feed-forward, divides by cos φ cos θ so that the vertical component is what was asked, and is
+    limited to what the rotors can give (``thrust_coefficient`` is b at the current air
+    density).
     """
     sin_roll = math.sin(state[9])
     cos_roll = math.cos(state[9])
@@ -76,20 +92,37 @@ def position_loop(
     mass = params[P.MASS]
     kp = gains[G.POSITION_KP]
     kd = gains[G.POSITION_KD]
-    accel_north = kp * (x_ref - state[0]) - kd * north
-    accel_east = kp * (y_ref - state[1]) - kd * east
+    accel_north = setpoint[7] + kp * (setpoint[0] - state[0]) + kd * (setpoint[4] - north)
+    accel_east = setpoint[8] + kp * (setpoint[1] - state[1]) + kd * (setpoint[5] - east)
     accel_forward = accel_north * cos_yaw + accel_east * sin_yaw
     accel_right = -accel_north * sin_yaw + accel_east * cos_yaw
 
+    jerk_forward = setpoint[10] * cos_yaw + setpoint[11] * sin_yaw
+    jerk_right = -setpoint[10] * sin_yaw + setpoint[11] * cos_yaw
+
     max_tilt = gains[G.MAX_TILT]
     reference_gravity = gravity if gravity > 0.0 else 1.0
-    pitch_des = math.atan(-accel_forward / reference_gravity)
-    pitch_des = min(max(pitch_des, -max_tilt), max_tilt)
-    roll_des = math.atan(accel_right * math.cos(pitch_des) / reference_gravity)
-    roll_des = min(max(roll_des, -max_tilt), max_tilt)
+    # pitch = atan(−a_fwd/g), so d(pitch)/dt = −j_fwd/g / (1 + (a_fwd/g)²)
+    forward = -accel_forward / reference_gravity
+    pitch_des = math.atan(forward)
+    pitch_rate = -jerk_forward / reference_gravity / (1.0 + forward * forward)
+    if abs(pitch_des) > max_tilt:
+        pitch_des = math.copysign(max_tilt, pitch_des)
+        pitch_rate = 0.0
+    # roll = atan(a_right·cos(pitch)/g)
+    cos_pitch_des = math.cos(pitch_des)
+    right = accel_right * cos_pitch_des / reference_gravity
+    roll_des = math.atan(right)
+    right_rate = (jerk_right * cos_pitch_des
+                  - accel_right * math.sin(pitch_des) * pitch_rate) / reference_gravity
+    roll_rate = right_rate / (1.0 + right * right)
+    if abs(roll_des) > max_tilt:
+        roll_des = math.copysign(max_tilt, roll_des)
+        roll_rate = 0.0
 
     # altitude = −z, climb rate = −down
-    accel_up = gains[G.ALTITUDE_KP] * (state[2] - z_ref) + gains[G.ALTITUDE_KD] * down
+    accel_up = (-setpoint[9] + gains[G.ALTITUDE_KP] * (state[2] - setpoint[2])
+                + gains[G.ALTITUDE_KD] * (down - setpoint[6]))
     tilt = max(cos_roll * cos_pitch, 0.1)  # past ~84° of tilt thrust cannot hold altitude anyway
     thrust = mass * (gravity + accel_up) / tilt
     lowest = 4.0 * thrust_coefficient * params[P.ROTOR_SPEED_MIN] ** 2
@@ -98,7 +131,7 @@ def position_loop(
         lowest = 0.0
         highest = math.inf
     thrust = min(max(thrust, lowest), highest)
-    return roll_des, pitch_des, thrust
+    return roll_des, pitch_des, thrust, roll_rate, pitch_rate
 
 
 @jit
@@ -125,27 +158,34 @@ def control(
         pitch_ref = setpoint[1]
         yaw_ref = setpoint[2]
         thrust = setpoint[3]
+        roll_rate_ref = 0.0
+        pitch_rate_ref = 0.0
     else:
         references[0] = setpoint[0]
         references[1] = setpoint[1]
         references[2] = setpoint[2]
         yaw_ref = setpoint[3]
         if memory[G.MEMORY_COUNTDOWN] <= 0.0:
-            roll_des, pitch_des, thrust_des = position_loop(
-                state, setpoint[0], setpoint[1], setpoint[2], params, gains, thrust_coefficient
+            roll_des, pitch_des, thrust_des, roll_rate, pitch_rate = position_loop(
+                state, setpoint, params, gains, thrust_coefficient
             )
             memory[G.MEMORY_ROLL] = roll_des
             memory[G.MEMORY_PITCH] = pitch_des
             memory[G.MEMORY_THRUST] = thrust_des
+            memory[G.MEMORY_ROLL_RATE] = roll_rate
+            memory[G.MEMORY_PITCH_RATE] = pitch_rate
             memory[G.MEMORY_COUNTDOWN] = gains[G.OUTER_EVERY]
         memory[G.MEMORY_COUNTDOWN] -= 1.0
         roll_ref = memory[G.MEMORY_ROLL]
         pitch_ref = memory[G.MEMORY_PITCH]
         thrust = memory[G.MEMORY_THRUST]
+        roll_rate_ref = memory[G.MEMORY_ROLL_RATE]
+        pitch_rate_ref = memory[G.MEMORY_PITCH_RATE]
     references[3] = roll_ref
     references[4] = pitch_ref
     references[5] = yaw_ref
-    u2, u3, u4 = attitude_torques(state, roll_ref, pitch_ref, yaw_ref, gains)
+    u2, u3, u4 = attitude_torques(state, roll_ref, pitch_ref, yaw_ref, roll_rate_ref,
+                                  pitch_rate_ref, gains)
     inputs[0] = thrust
     inputs[1] = u2
     inputs[2] = u3

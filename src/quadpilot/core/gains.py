@@ -24,4 +24,6 @@ MEMORY_ROLL = 0  # desired roll held between outer-loop updates, rad
 MEMORY_PITCH = 1  # desired pitch, rad
 MEMORY_THRUST = 2  # commanded u1, N
 MEMORY_COUNTDOWN = 3  # steps until the next outer-loop update
-MEMORY_SIZE = 4
+MEMORY_ROLL_RATE = 4  # desired roll rate fed forward, rad/s
+MEMORY_PITCH_RATE = 5  # desired pitch rate fed forward, rad/s
+MEMORY_SIZE = 6

@@ -12,8 +12,9 @@ from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core._jit import jit
-from quadpilot.core.control import control
+from quadpilot.core.control import LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
 from quadpilot.core.dynamics import derivatives
+from quadpilot.core.trajectory import LEG_TIME, leg_setpoint
 
 
 @jit
@@ -123,8 +124,10 @@ def fly_closed_loop(
 ) -> tuple[int, int]:
     """Fly ``states.shape[0] - 1`` steps of the cascade controller from ``state0`` (16 entries).
 
-    ``setpoints`` is (n_steps, 4), or (1, 4) for a constant set-point, laid out as ``mode`` says
-    (see :mod:`quadpilot.core.control`); row i acts over step i.  The controller runs at the start
+    ``setpoints`` is (n_steps, SETPOINT_SIZE), or one row for the whole block, laid out as
+    ``mode`` says (see :mod:`quadpilot.core.control`); row i acts over step i.  In ``LEG_MODE``
+    the one row describes a leg (:mod:`quadpilot.core.trajectory`) whose moving set-point is
+    evaluated at every step.  The controller runs at the start
     of every step (the position loop every ``gains[OUTER_EVERY]`` steps, its output held between),
     and row i of ``references`` (n+1, 6), ``inputs`` (n+1, 4), ``rotor_commands`` (n+1, 4) and
     ``saturated`` (n+1,) records what it did over step i.  The last row of those is left for the
@@ -137,13 +140,19 @@ def fly_closed_loop(
     constant = setpoints.shape[0] == 1
     direct = gains[G.IDEAL] != 0.0
     work = np.empty((5, state0.shape[0]))
+    moving = np.empty(SETPOINT_SIZE)
     for j in range(state0.shape[0]):
         states[0, j] = state0[j]
     for i in range(n_steps):
-        saturated[i] = control(
-            states[i], setpoints[0] if constant else setpoints[i], mode, params, gains, memory,
-            references[i], inputs[i], rotor_commands[i],
-        )
+        if mode == LEG_MODE:
+            leg_setpoint(setpoints[0], setpoints[0, LEG_TIME] + i * dt, moving)
+            saturated[i] = control(states[i], moving, POSITION_MODE, params, gains, memory,
+                                   references[i], inputs[i], rotor_commands[i])
+        else:
+            saturated[i] = control(
+                states[i], setpoints[0] if constant else setpoints[i], mode, params, gains,
+                memory, references[i], inputs[i], rotor_commands[i],
+            )
         command = inputs[i] if direct else rotor_commands[i]
         rk4_step(states[i], command, direct, dt, params, states[i + 1], work)
         if direct:

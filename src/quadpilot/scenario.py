@@ -1,0 +1,315 @@
+"""The scenario file: a route of waypoints, the vehicle, the world and the autopilot's settings.
+
+A scenario is YAML validated into :class:`Scenario`.  Every field has a default except
+``waypoints``; unknown keys, wrong types, strings for numbers, NaN or infinite numbers and
+impossible values are errors, reported in one line that names the file, the field's dotted path
+and the problem.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import pydantic
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
+from quadpilot._types import NonNegative, Number, Positive
+from quadpilot.control import Controller
+from quadpilot.environment import Environment
+from quadpilot.errors import InputError, describe_validation_error
+from quadpilot.vehicle import DEFAULT_PRESET, Vehicle
+
+
+def _sized(count: int, layout: str) -> BeforeValidator:
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) != count:
+            raise ValueError(f"expected {layout}, {count} numbers, got {len(value)}")
+        return value
+
+    return BeforeValidator(check)
+
+
+Point3 = Annotated[tuple[Number, Number, Number], _sized(3, "[x, y, altitude]")]
+Point2 = Annotated[tuple[Number, Number], _sized(2, "[x, y]")]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+class Hurdle(_Section):
+    """An obstacle: a polygon in the x-y plane, as tall as the sky unless ``height`` is given."""
+
+    name: str | None = Field(default=None, description="a name for messages and figures")
+    vertices: Annotated[list[Point2], Field(min_length=3)] = Field(
+        description="polygon corners [x, y] in metres, in order (either direction)"
+    )
+    height: Positive | None = Field(default=None, description="top of the hurdle, m; None = ∞")
+
+    @field_validator("vertices")
+    @classmethod
+    def _simple_polygon(cls, vertices: list[Point2]) -> list[Point2]:
+        import shapely
+
+        polygon = shapely.Polygon(vertices)
+        if polygon.is_valid and polygon.area > 0.0:
+            return vertices
+        if shapely.LineString(vertices).convex_hull.area == 0.0:
+            raise ValueError("the polygon has no area: its vertices are on one line")
+        raise ValueError(
+            f"the polygon is not simple: its edges cross ({shapely.is_valid_reason(polygon)})")
+        return vertices
+
+    def polygon(self) -> Any:
+        """The footprint as a shapely Polygon."""
+        import shapely
+
+        return shapely.Polygon(self.vertices)
+
+
+class Avoidance(_Section):
+    """How hurdles are detected and avoided."""
+
+    method: Literal["geometric", "paper", "off"] = Field(
+        default="geometric",
+        description="geometric: shortest safe detour; paper: the paper's triangular maneuver; "
+                    "off: fly straight",
+    )
+    lookahead: Positive = Field(default=5.0, description="detection distance ahead, m")
+    clearance: NonNegative = Field(default=1.0, description="distance kept from hurdles, m")
+
+
+class Guidance(_Section):
+    """How the route is flown."""
+
+    cruise_speed: Positive = Field(default=2.0, description="speed along each leg, m/s")
+    acceleration: Positive = Field(
+        default=1.0, description="peak acceleration when speeding up and slowing down, m/s²"
+    )
+    acceptance_radius: Positive = Field(
+        default=0.3, description="a waypoint counts as reached within this distance, m"
+    )
+    hold: NonNegative = Field(default=0.0, description="hover at each waypoint this long, s")
+    final_hover: NonNegative = Field(
+        default=2.0, description="after the last waypoint, hover this long before the end, s"
+    )
+    rate: Positive = Field(default=50.0, description="guidance decisions per second, Hz")
+
+
+class SimulationSettings(_Section):
+    """Integration settings."""
+
+    dt: Positive = Field(default=0.001, description="integration step, s")
+    time_limit: Positive = Field(default=300.0, description="the flight stops here, s")
+
+    @model_validator(mode="after")
+    def _step_fits(self) -> SimulationSettings:
+        if self.dt > self.time_limit:
+            raise ValueError(f"dt ({self.dt} s) is larger than time_limit ({self.time_limit} s)")
+        return self
+
+
+def _error(location: tuple[str | int, ...], message: str, value: Any) -> InitErrorDetails:
+    return {"type": PydanticCustomError("value_error", message), "loc": location, "input": value}
+
+
+class Scenario(_Section):
+    """A mission: fly from ``start`` through ``waypoints`` in order, avoiding ``hurdles``."""
+
+    name: str = Field(default="scenario", description="used for the default output folder")
+    vehicle: str | dict[str, Any] = Field(
+        default=DEFAULT_PRESET,
+        description="a preset name, or a mapping of Vehicle fields with an optional 'preset:' "
+                    "to start from",
+    )
+    environment: Environment = Field(default_factory=Environment)
+    start: Point3 = Field(default=(0.0, 0.0, 0.0),
+                          description="[x north, y east, altitude up], m: where the flight starts")
+    waypoints: Annotated[list[Point3], Field(min_length=1)] = Field(
+        description="[x, y, altitude] in metres, visited in order"
+    )
+    hurdles: list[Hurdle] = Field(default_factory=list)
+    avoidance: Avoidance = Field(default_factory=Avoidance)
+    guidance: Guidance = Field(default_factory=Guidance)
+    controller: dict[str, Any] = Field(
+        default_factory=lambda: {"preset": "paper"},
+        description="'preset:' (default paper) and any gains overriding it",
+    )
+    simulation: SimulationSettings = Field(default_factory=SimulationSettings)
+
+    @field_validator("vehicle")
+    @classmethod
+    def _valid_vehicle(cls, spec: str | dict[str, Any]) -> str | dict[str, Any]:
+        _build_vehicle(spec)
+        return spec
+
+    @field_validator("controller")
+    @classmethod
+    def _valid_controller(cls, spec: dict[str, Any]) -> dict[str, Any]:
+        _build_controller(spec)
+        return spec
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        import shapely
+
+        problems: list[InitErrorDetails] = []
+        if self.start[2] < 0.0:
+            problems.append(_error(("start", 2), "altitude must not be negative", self.start[2]))
+        for index, point in enumerate(self.waypoints):
+            if point[2] < 0.0:
+                problems.append(_error(("waypoints", index, 2), "altitude must not be negative",
+                                       point[2]))
+        for index, hurdle in enumerate(self.hurdles):
+            polygon = hurdle.polygon()
+            for label, point in [("start", self.start),
+                                 *((f"waypoint {i}", p) for i, p in enumerate(self.waypoints))]:
+                below_top = hurdle.height is None or point[2] < hurdle.height
+                if below_top and polygon.covers(shapely.Point(point[0], point[1])):
+                    problems.append(_error(
+                        ("hurdles", index),
+                        f"{label} {list(point)} is inside hurdle {self.hurdle_name(index)!r}",
+                        hurdle.vertices))
+        guidance_steps = 1.0 / (self.guidance.rate * self.simulation.dt)
+        if guidance_steps < 1.0 - 1e-9:
+            problems.append(_error(("guidance", "rate"), f"{self.guidance.rate} Hz is faster "
+                                   f"than the simulation step ({1.0 / self.simulation.dt:g} Hz)",
+                                   self.guidance.rate))
+        if problems:
+            raise pydantic.ValidationError.from_exception_data("Scenario", problems)
+        return self
+
+    def hurdle_name(self, index: int) -> str:
+        """The name of hurdle ``index`` (its own, or 'hurdle N')."""
+        return self.hurdles[index].name or f"hurdle {index}"
+
+    def build_vehicle(self) -> Vehicle:
+        """The Vehicle this scenario flies."""
+        return _build_vehicle(self.vehicle)
+
+    def build_controller(self) -> Controller:
+        """The Controller this scenario flies with."""
+        return _build_controller(self.controller)
+
+    def guidance_steps(self) -> int:
+        """Simulation steps per guidance decision."""
+        return max(1, round(1.0 / (self.guidance.rate * self.simulation.dt)))
+
+    def to_yaml(self) -> str:
+        """The scenario as YAML text that loads back to an equal scenario."""
+        return yaml.dump(self.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False,
+                         allow_unicode=True)
+
+
+def _build_vehicle(spec: str | dict[str, Any]) -> Vehicle:
+    if isinstance(spec, str):
+        return Vehicle.preset(spec)
+    fields = dict(spec)
+    preset = fields.pop("preset", DEFAULT_PRESET)
+    if not isinstance(preset, str):
+        raise ValueError("preset must be a preset name")
+    try:
+        return Vehicle.preset(preset, **fields)
+    except pydantic.ValidationError as error:
+        raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
+
+
+def _build_controller(spec: dict[str, Any]) -> Controller:
+    fields = dict(spec)
+    preset = fields.pop("preset", "paper")
+    if not isinstance(preset, str):
+        raise ValueError("preset must be a preset name")
+    try:
+        return Controller.preset(preset, fields)
+    except pydantic.ValidationError as error:
+        raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
+
+
+class _Dumper(yaml.SafeDumper):
+    """Writes a list of plain numbers on one line, ``[20.0, 0.0, 10.0]``, as people write them."""
+
+    def represent_plain_list(self, data: list[Any]) -> yaml.SequenceNode:
+        flow = all(isinstance(item, int | float | str | bool) for item in data)
+        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+_Dumper.add_representer(list, _Dumper.represent_plain_list)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+BUILT_IN = ("paper-square", "paper-hurdle")
+
+
+def built_in_scenarios() -> dict[str, str]:
+    """The built-in scenarios: name → one-line description."""
+    result = {}
+    for name in BUILT_IN:
+        text = _built_in_text(name)
+        first = text.splitlines()[0].lstrip("# ").strip()
+        result[name] = first
+    return result
+
+
+def _built_in_text(name: str) -> str:
+    resource = importlib.resources.files("quadpilot") / "scenarios" / f"{name}.yaml"
+    return resource.read_text(encoding="utf-8")
+
+
+def parse_scenario(text: str, source: str) -> Scenario:
+    """Validate YAML ``text``; errors name ``source``, the field and the problem, in one line."""
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise InputError(f"{source}: not valid YAML{where}: {problem}") from None
+    if data is None:
+        raise InputError(f"{source}: the file is empty (a scenario needs at least 'waypoints')")
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: the top level must be a mapping of fields, "
+                         f"not a {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except pydantic.ValidationError as error:
+        raise InputError(describe_validation_error(error, source)) from None
+
+
+def load_scenario(path_or_name: str | os.PathLike[str]) -> Scenario:
+    """A scenario from a YAML file, or a built-in one by name (see :func:`built_in_scenarios`)."""
+    if isinstance(path_or_name, str) and path_or_name in BUILT_IN:
+        return parse_scenario(_built_in_text(path_or_name), path_or_name)
+    path = Path(path_or_name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        known = ", ".join(BUILT_IN)
+        raise InputError(f"{path}: no such file (and not a built-in scenario: {known})") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: cannot be read: {error}") from None
+    return parse_scenario(text, str(path))
+
+
+def scenario_schema() -> dict[str, Any]:
+    """The JSON Schema of the scenario format, for editors."""
+    schema = Scenario.model_json_schema()
+    schema["title"] = "quadpilot scenario"
+    return schema

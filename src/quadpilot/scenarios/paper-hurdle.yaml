@@ -1,0 +1,17 @@
+# The paper's square route with a hurdle across its first leg (Fig. 10).
+name: paper-hurdle
+vehicle: luukkonen2011
+environment: {gravity: 9.80665, atmosphere: coesa76}
+start: [0, 0, 0]
+waypoints:
+  - [0, 0, 10]
+  - [20, 0, 10]
+  - [20, 20, 10]
+  - [0, 20, 10]
+  - [0, 0, 10]
+hurdles:
+  - {name: block, vertices: [[8, -2], [12, -2], [12, 2], [8, 2]]}
+avoidance: {method: geometric, lookahead: 5.0, clearance: 1.0}
+guidance: {cruise_speed: 2.0, acceptance_radius: 0.3, hold: 0.0}
+controller: {preset: paper}
+simulation: {dt: 0.001, time_limit: 300}

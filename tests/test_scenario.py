@@ -1,0 +1,210 @@
+"""The scenario file: validation, one-line errors, lossless round trips."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import quadpilot as qp
+from quadpilot.cli import main
+from quadpilot.scenario import BUILT_IN, parse_scenario, scenario_schema
+
+GOOD = textwrap.dedent(
+    """\
+    name: test
+    waypoints:
+      - [0, 0, 10]
+      - [20, 0, 10]
+    """
+)
+
+# (what is wrong, file text, the field path the message must name, words it must contain)
+BAD_FILES = [
+    ("not YAML", "waypoints: [[0, 0, 10]\nname: x", None, "not valid YAML"),
+    ("empty", "", None, "empty"),
+    ("only a comment", "# nothing here\n", None, "empty"),
+    ("a list at top level", "- [0, 0, 10]\n", None, "top level must be a mapping"),
+    ("a string at top level", "hello\n", None, "top level must be a mapping"),
+    ("unknown key", GOOD + "wind: 3\n", "wind", "Extra inputs are not permitted"),
+    ("unknown nested key", GOOD + "guidance: {speed: 2}\n", "guidance.speed", "Extra inputs"),
+    ("missing waypoints", "name: x\n", "waypoints", "Field required"),
+    ("no waypoints", "waypoints: []\n", "waypoints", "at least 1 item"),
+    ("a waypoint of two numbers", "waypoints: [[0, 0]]\n", "waypoints.0",
+     "expected [x, y, altitude], 3 numbers, got 2"),
+    ("a string for a number", "waypoints: [[0, '5', 10]]\n", "waypoints.0.1", "valid number"),
+    ("a bool for a number", "waypoints: [[0, true, 10]]\n", "waypoints.0.1", "valid number"),
+    ("NaN", "waypoints: [[0, .nan, 10]]\n", "waypoints.0.1", "finite number"),
+    ("infinity", "waypoints: [[0, 0, .inf]]\n", "waypoints.0.2", "finite number"),
+    ("negative altitude", "waypoints: [[0, 0, -1]]\n", "waypoints.0.2", "must not be negative"),
+    ("negative start altitude", GOOD + "start: [0, 0, -2]\n", "start.2", "must not be negative"),
+    ("negative cruise speed", GOOD + "guidance: {cruise_speed: -2}\n", "guidance.cruise_speed",
+     "greater than 0"),
+    ("zero dt", GOOD + "simulation: {dt: 0}\n", "simulation.dt", "greater than 0"),
+    ("dt over the time limit", GOOD + "simulation: {dt: 5, time_limit: 1}\n", "simulation",
+     "larger than time_limit"),
+    ("polygon of two vertices", GOOD + "hurdles: [{vertices: [[1, 1], [2, 2]]}]\n",
+     "hurdles.0.vertices", "at least 3 items"),
+    ("self-crossing polygon",
+     GOOD + "hurdles: [{vertices: [[5, -1], [7, 1], [7, -1], [5, 1]]}]\n",
+     "hurdles.0.vertices", "not simple"),
+    ("flat polygon", GOOD + "hurdles: [{vertices: [[5, 0], [6, 0], [7, 0]]}]\n",
+     "hurdles.0.vertices", "vertices are on one line"),
+    ("waypoint inside a hurdle",
+     GOOD + "hurdles: [{name: box, vertices: [[18, -1], [22, -1], [22, 1], [18, 1]]}]\n",
+     "hurdles.0", "waypoint 1 [20.0, 0.0, 10.0] is inside hurdle 'box'"),
+    ("unknown vehicle preset", GOOD + "vehicle: x500\n", "vehicle",
+     "unknown vehicle preset 'x500'"),
+    ("impossible vehicle override", GOOD + "vehicle: {preset: crazyflie2, mass: 0}\n",
+     "vehicle", "mass: Input should be greater than 0"),
+    ("unknown controller preset", GOOD + "controller: {preset: lqr}\n", "controller",
+     "unknown controller preset 'lqr'"),
+    ("bad controller gain", GOOD + "controller: {attitude: {roll: {kp: -1, kd: 0.4}}}\n",
+     "controller", "attitude.roll.kp"),
+    ("unknown avoidance method", GOOD + "avoidance: {method: magic}\n", "avoidance.method",
+     "'geometric', 'paper' or 'off'"),
+    ("unknown atmosphere", GOOD + "environment: {atmosphere: isa}\n",
+     "environment.atmosphere", "'coesa76' or 'none'"),
+    ("a key given twice", "waypoints: [[0, 0, 10]]\nwaypoints: [[1, 1, 10]]\n", None,
+     "appears twice"),
+    ("guidance faster than the loop", GOOD + "guidance: {rate: 5000}\n", "guidance.rate",
+     "faster than the simulation step"),
+]
+
+
+@pytest.mark.parametrize(("case", "text", "field", "words"), BAD_FILES,
+                         ids=[case[0] for case in BAD_FILES])
+def test_bad_files_give_one_line_naming_file_field_and_problem(
+    tmp_path: Path, case: str, text: str, field: str | None, words: str
+) -> None:
+    path = tmp_path / "mission.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(qp.InputError) as error:
+        qp.load_scenario(path)
+    message = str(error.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: ")
+    if field is not None:
+        assert f" {field}: " in message, message
+    assert words in message, message
+
+
+def test_at_least_twenty_kinds_of_bad_file() -> None:
+    assert len(BAD_FILES) >= 20
+
+
+@pytest.mark.parametrize(("case", "text", "field", "words"), BAD_FILES[::3],
+                         ids=[case[0] for case in BAD_FILES[::3]])
+def test_bad_files_through_the_command_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+    case: str, text: str, field: str | None, words: str,
+) -> None:
+    (tmp_path / "mission.yaml").write_text(text, encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", ["quadpilot", "fly", "mission.yaml", "--out", "run"])
+    with pytest.raises(SystemExit) as exit_:
+        main()
+    assert exit_.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and words in captured.err
+    assert "Traceback" not in captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.yaml"]
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(qp.InputError, match="no such file"):
+        qp.load_scenario(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_built_in_scenarios_round_trip(name: str) -> None:
+    scenario = qp.load_scenario(name)
+    assert parse_scenario(scenario.to_yaml(), "dumped") == scenario
+
+
+def test_a_full_scenario_round_trips(tmp_path: Path) -> None:
+    text = textwrap.dedent(
+        """\
+        name: everything
+        vehicle: {preset: crazyflie2, mass: 0.03, motor_time_constant: 0.02}
+        environment: {gravity: 9.81, atmosphere: none, origin_elevation: 1500}
+        start: [1, 2, 0]
+        waypoints: [[1, 2, 3], [10.5, -4, 6]]
+        hurdles:
+          - {name: pole, vertices: [[5, 0], [6, 0], [6, 1], [5, 1]], height: 4}
+          - {vertices: [[7, 7], [8, 7], [8, 8]]}
+        avoidance: {method: paper, lookahead: 4, clearance: 0.5}
+        guidance: {cruise_speed: 1.5, acceleration: 0.8, acceptance_radius: 0.2, hold: 1,
+                   final_hover: 0, rate: 100}
+        controller: {preset: paper, position: {kp: 0.7}, outer_loop_rate: 250}
+        simulation: {dt: 0.002, time_limit: 60}
+        """
+    )
+    first = parse_scenario(text, "full")
+    dumped = tmp_path / "dumped.yaml"
+    dumped.write_text(first.to_yaml(), encoding="utf-8")
+    second = qp.load_scenario(dumped)
+    assert second == first
+    assert second.build_vehicle().mass == 0.03
+    assert second.build_controller().position.kp == 0.7
+    assert second.hurdle_name(1) == "hurdle 1"
+    assert "[10.5, -4.0, 6.0]" in first.to_yaml()
+
+
+def test_defaults() -> None:
+    scenario = parse_scenario(GOOD, "good")
+    assert scenario.start == (0.0, 0.0, 0.0)
+    assert scenario.vehicle == "luukkonen2011"
+    assert scenario.guidance.cruise_speed == 2.0 and scenario.guidance.rate == 50.0
+    assert scenario.avoidance.method == "geometric" and scenario.avoidance.clearance == 1.0
+    assert scenario.simulation.dt == 0.001 and scenario.simulation.time_limit == 300.0
+    assert scenario.guidance_steps() == 20
+
+
+def test_a_waypoint_above_a_low_hurdle_is_allowed() -> None:
+    scenario = parse_scenario(
+        GOOD + "hurdles: [{vertices: [[18, -1], [22, -1], [22, 1], [18, 1]], height: 5}]\n", "x")
+    assert scenario.hurdles[0].height == 5.0
+
+
+def test_schema_describes_the_format() -> None:
+    schema = scenario_schema()
+    assert schema["required"] == ["waypoints"]
+    assert schema["additionalProperties"] is False
+    assert "guidance" in schema["properties"]
+
+
+yaml_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 30) | st.floats(allow_nan=True)
+    | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4)
+    | st.dictionaries(st.sampled_from(["waypoints", "name", "start", "hurdles", "vertices",
+                                       "guidance", "cruise_speed", "x", "vehicle", "mass"]),
+                      inner, max_size=4),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=150, suppress_health_check=[HealthCheck.too_slow])
+@given(yaml_values)
+def test_random_files_never_crash_the_loader(data: object) -> None:
+    text = yaml.safe_dump(data)
+    try:
+        scenario = parse_scenario(text, "random.yaml")
+    except qp.InputError as error:
+        assert "\n" not in str(error) and str(error).startswith("random.yaml: ")
+    else:
+        assert len(scenario.waypoints) >= 1
+
+
+@settings(max_examples=100)
+@given(st.text(max_size=60))
+def test_random_text_never_crashes_the_loader(text: str) -> None:
+    try:
+        parse_scenario(text, "random.yaml")
+    except qp.InputError as error:
+        assert "\n" not in str(error)
