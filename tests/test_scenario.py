@@ -97,8 +97,8 @@ def test_at_least_twenty_kinds_of_bad_file() -> None:
     assert len(BAD_FILES) >= 20
 
 
-@pytest.mark.parametrize(("case", "text", "field", "words"), BAD_FILES[::3],
-                         ids=[case[0] for case in BAD_FILES[::3]])
+@pytest.mark.parametrize(("case", "text", "field", "words"), BAD_FILES,
+                         ids=[case[0] for case in BAD_FILES])
 def test_bad_files_through_the_command_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
     case: str, text: str, field: str | None, words: str,
