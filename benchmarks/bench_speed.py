@@ -16,6 +16,7 @@ this machine is shared and noisy, so each timing is the best of several repeats.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
@@ -23,6 +24,7 @@ import tempfile
 import textwrap
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -31,6 +33,7 @@ from scipy.integrate import solve_ivp
 import quadpilot as qp
 from quadpilot.core import params as P
 from quadpilot.core.dynamics import derivatives
+from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.simulation import pack_params
 
 DT = 0.001
@@ -127,14 +130,29 @@ def start_times() -> tuple[float, float]:
     return runs[0], min(runs[1:])
 
 
+def planning_time() -> float:
+    """Mean wall time of one shortest-route plan over the legs of the hurdle suite, ms."""
+    suite = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
+    plans = []
+    for path in sorted(suite.glob("*.yaml")):
+        scenario = qp.load_scenario(path)
+        for here, there in itertools.pairwise(scenario.waypoints):
+            plans.append((HurdleMap(scenario), (here[0], here[1]), (there[0], there[1])))
+    started = time.perf_counter()
+    for hurdle_map, start, end in plans:  # a fresh map each time: no cached merge
+        hurdle_map.shortest_route(start, end, hurdle_map.relevant(0.0))
+    return (time.perf_counter() - started) / len(plans) * 1e3
+
+
 def shell_fly_times() -> tuple[float, float]:
-    """Wall time of ``quadpilot fly paper-square`` from the shell, empty cache then warm."""
+    """Wall time of ``quadpilot fly`` (the default, paper-hurdle) from the shell, empty cache
+    then warm."""
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(scratch, "cache")}
         times = []
         for run in range(3):
             started = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "quadpilot", "fly", "paper-square", "--out",
+            subprocess.run([sys.executable, "-m", "quadpilot", "fly", "--out",
                             os.path.join(scratch, f"out{run}")], env=env, check=True,
                            capture_output=True)
             times.append(time.perf_counter() - started)
@@ -176,6 +194,14 @@ def main() -> None:
     simulated = float(qp.fly("paper-square").t[-1])
     print(f"paper-square mission through the guidance loop ({simulated:.1f} s simulated):"
           f" {simulated / mission_wall:,.0f}x real time ({mission_wall * 1e3:.0f} ms)")
+    suite = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
+    hurdles = qp.load_scenario(suite / "10-square-with-hurdles.yaml")
+    qp.fly(hurdles)
+    hurdle_wall = best_of(repeats, lambda: qp.fly(hurdles))
+    hurdle_time = float(qp.fly(hurdles).t[-1])
+    print(f"square-with-hurdles mission, geometric avoider ({hurdle_time:.1f} s simulated):"
+          f" {hurdle_time / hurdle_wall:,.0f}x real time ({hurdle_wall * 1e3:.0f} ms)")
+    print(f"planning a detour (visibility graph + Dijkstra), per replan: {planning_time():.2f} ms")
     cold_fly, warm_fly = shell_fly_times()
     print(f"`quadpilot fly` from the shell (import, fly, write log and figures): cold"
           f" {cold_fly:.2f} s, warm {warm_fly:.2f} s")

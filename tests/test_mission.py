@@ -106,18 +106,15 @@ def test_numerical_failure_keeps_the_log_and_says_why() -> None:
     assert flight.summary()["status"] == "diverged"
 
 
-def test_hurdles_with_avoidance_are_refused_until_avoidance_exists() -> None:
-    with pytest.raises(qp.InputError, match=r"avoidance\.method 'geometric' is not available"):
-        qp.fly("paper-hurdle")
-
-
 def test_hurdles_without_avoidance_are_flown_straight_and_hit() -> None:
     scenario = qp.load_scenario("paper-hurdle")
     scenario = scenario.model_copy(
         update={"avoidance": scenario.avoidance.model_copy(update={"method": "off"})})
     summary = qp.fly(scenario).summary()
     assert summary["collided"] is True
-    assert summary["min_clearance_m"] == pytest.approx(-2.0, abs=0.01)  # through the middle
+    # straight through the middle of the 1 m thick wall
+    assert summary["min_clearance_m"] == pytest.approx(-0.5, abs=0.01)
+    assert summary["detections"] == 0 and summary["inserted_waypoints"] == 0
 
 
 def test_pandas_and_csv(square: qp.Flight, tmp_path: Path) -> None:
@@ -160,7 +157,7 @@ def run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 
 
 def test_fly_from_the_shell_writes_everything(tmp_path: Path) -> None:
-    result = run("fly", cwd=tmp_path)
+    result = run("fly", "paper-square", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     folder = tmp_path / "quadpilot-out" / "paper-square"
     assert sorted(p.name for p in folder.iterdir()) == [
@@ -173,10 +170,10 @@ def test_fly_from_the_shell_writes_everything(tmp_path: Path) -> None:
         assert (folder / name).read_bytes()[:4] == b"\x89PNG"
     assert "rms_cross_track_m" in result.stdout
     # a second run does not mix into the first: refused, then replaced with --force
-    again = run("fly", cwd=tmp_path)
+    again = run("fly", "paper-square", cwd=tmp_path)
     assert again.returncode == 2 and "pass --force" in again.stderr
     (folder / "mine.txt").write_text("x")
-    forced = run("fly", "--force", cwd=tmp_path)
+    forced = run("fly", "paper-square", "--force", cwd=tmp_path)
     assert forced.returncode == 0
     assert not (folder / "mine.txt").exists()
 
@@ -206,3 +203,18 @@ def test_the_moving_set_point_is_tracked_to_centimetres(square: qp.Flight) -> No
         square.column("altitude_ref") - square.altitude,
     ]), axis=1)
     assert error.max() < 0.02
+
+
+def test_reproduce_writes_every_figure_and_the_report(tmp_path: Path) -> None:
+    from quadpilot.reproduce import reproduce
+
+    names = sorted(path.name for path in reproduce(tmp_path))
+    assert names == sorted([
+        "fig4_roll_step.png", "fig5_pitch_step.png", "fig6_yaw_step.png", "fig7_x_step.png",
+        "fig8_y_step.png", "fig9_square_route.png", "fig10_paper_method.png",
+        "fig10_geometric.png", "report.md"])
+    report = (tmp_path / "report.md").read_text()
+    assert "| pitch | 1.2 | 0.4 |" in report and "| roll | 0.8 | 0.4 |" in report
+    assert report.count("| Fig. ") >= 8
+    for name in names[:-1]:
+        assert f"({name})" in report

@@ -265,12 +265,13 @@ def step(
         _fail(str(failure), EXIT_FLIGHT_FAILED)
 
 
-DEFAULT_SCENARIO = "paper-square"
+DEFAULT_SCENARIO = "paper-hurdle"
 
 
 @app.command(help=(
-    "Fly a scenario from take-off to its last waypoint and write flight.csv, summary.json and "
-    "the figures (track.png in the style of the paper's Fig. 9, time.png, track3d.png). "
+    "Fly a scenario from take-off to its last waypoint, around its hurdles, and write "
+    "flight.csv, summary.json and the figures (track.png in the style of the paper's Fig. 9, "
+    "time.png, track3d.png, and avoidance.png, Fig. 10, when there are hurdles). "
     "SCENARIO is a built-in name (see `quadpilot scenarios`) or a YAML file. An existing, "
     "non-empty output folder is refused unless --force replaces it whole. Exit code 0 when every "
     "waypoint was reached, 1 when the flight ran out of time or failed numerically (the log and "
@@ -308,17 +309,33 @@ def fly(
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
-                "wall_time_s"):
+                "collided", "detections", "inserted_waypoints", "path_ratio", "wall_time_s"):
         value = summary[key]
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         if key == "waypoints_reached":
             shown = f"{value} of {summary['waypoints']}"
         table.add_row(key, shown)
     console.print(table)
-    console.print(f"wrote {folder_path}/ flight.csv, summary.json, track.png, time.png, "
-                  "track3d.png", highlight=False)
+    written = ", ".join(sorted(path.name for path in folder_path.iterdir()))
+    console.print(f"wrote {folder_path}/ {written}", highlight=False)
     if flight.status != "completed":
         _fail(f"{plan.name}: {flight.message}", EXIT_FLIGHT_FAILED)
+
+
+@app.command(help=(
+    "Regenerate every figure of the paper (Figs. 4-10) and Table 1, with a report.md that shows "
+    "them with their metrics beside the paper's claims."
+))
+def reproduce(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("quadpilot-out/reproduce"),
+    force: ForceOption = False,
+) -> None:
+    """The ``reproduce`` command (help above)."""
+    from quadpilot.reproduce import reproduce as reproduce_paper
+
+    with _bad_input_is_one_line("reproduce"), staged_directory(out, force=force) as folder:
+        written = reproduce_paper(folder)
+    console.print(f"wrote {out}/ " + ", ".join(path.name for path in written), highlight=False)
 
 
 @app.command(help="List the built-in scenarios.")

@@ -15,6 +15,7 @@ from quadpilot.io import atomic_write
 from quadpilot.vehicle import Vehicle
 
 if TYPE_CHECKING:
+    from quadpilot.guidance.waypoints import Detection
     from quadpilot.scenario import Scenario
 
 CORE_COLUMNS = (
@@ -22,7 +23,7 @@ CORE_COLUMNS = (
     "omega1", "omega2", "omega3", "omega4",
 )
 
-Status = Literal["completed", "diverged", "time_limit"]
+Status = Literal["completed", "diverged", "time_limit", "no_route"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,10 @@ class MissionRecord:
     reached_times: tuple[float, ...]  # when each waypoint was reached, s
     finished_at: float | None  # when the last waypoint was reached, s
     wall_time_s: float
+    detections: tuple[Detection, ...] = ()  # hurdles seen ahead
+    inserted: tuple[tuple[float, float, float], ...] = ()  # waypoints the avoider added
+    legs: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = ()
+    reference_length_m: float | None = None  # shortest safe route through the waypoints
 
 
 @dataclass(frozen=True)
@@ -43,8 +48,9 @@ class Flight:
     ``[x, y, z, u, v, w, p, q, r, roll, pitch, yaw]`` (NED m, FRD m/s and rad/s, rad);
     ``rotor_speeds`` is (n, 4), the speeds the rotors actually turned at, rad/s.  ``channels`` holds
     any further logged signals, one (n,) array each, written after the core columns.
-    ``status`` is ``"completed"``, ``"time_limit"`` (a mission that ran out of time) or
-    ``"diverged"``, with the reason in ``message``; a diverged flight holds every good sample up
+    ``status`` is ``"completed"``, ``"time_limit"`` (a mission that ran out of time),
+    ``"no_route"`` (no way on that keeps the clearance: it ended hovering) or ``"diverged"``,
+    with the reason in ``message``; a diverged flight holds every good sample up
     to the failure.  ``mission`` is set for flights of a scenario (:func:`quadpilot.fly`).
     """
 

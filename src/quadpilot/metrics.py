@@ -158,8 +158,9 @@ def hurdle_clearance(flight: Flight) -> tuple[np.ndarray, int]:
 def mission_summary(flight: Flight) -> dict[str, Any]:
     """The figures of a mission flight, as written to ``summary.json``.
 
-    Cross-track distances are measured in 3-D from the flown track to the planned route (the
-    start, then every waypoint in order, joined by straight legs), over the whole flight.
+    Cross-track distances are measured in 3-D from the flown track to the planned legs (from the
+    start through every waypoint in order, with any detour the avoider inserted), over the whole
+    flight.
     ``min_clearance_m`` is the smallest horizontal distance from the track to a hurdle it is not
     above (negative if inside one), None without hurdles.
     """
@@ -167,9 +168,13 @@ def mission_summary(flight: Flight) -> dict[str, Any]:
         raise ValueError("summary() needs a mission flight (from quadpilot.fly)")
     mission = flight.mission
     scenario = mission.scenario
-    route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
     track = np.column_stack([flight.states[:, 0], flight.states[:, 1], flight.altitude])
-    cross_track = distance_to_polyline(track, route)
+    if mission.legs:
+        cross_track = np.min([distance_to_polyline(track, np.array(leg)) for leg in mission.legs],
+                             axis=0)
+    else:
+        route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+        cross_track = distance_to_polyline(track, route)
     steps = np.diff(track, axis=0)
     tilt = np.degrees(np.arccos(np.clip(np.cos(flight.states[:, 9]) * np.cos(flight.states[:, 10]),
                                         -1.0, 1.0)))
@@ -191,8 +196,19 @@ def mission_summary(flight: Flight) -> dict[str, Any]:
         "saturated_fraction": float(np.mean(saturated > 0.5)) if saturated is not None else 0.0,
         "collided": False,
         "min_clearance_m": None,
+        "detections": len(mission.detections),
+        "inserted_waypoints": len(mission.inserted),
+        "reference_length_m": mission.reference_length_m,
+        "path_ratio": None,
         "wall_time_s": mission.wall_time_s,
     }
+    if mission.reference_length_m and mission.reached_times:
+        # the horizontal track from reaching the first waypoint to reaching the last
+        end = mission.reached_times[-1] if summary["reached_all_waypoints"] else flight.t[-1]
+        span = (flight.t >= mission.reached_times[0]) & (flight.t <= end)
+        horizontal = np.diff(track[span, :2], axis=0)
+        flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
+        summary["path_ratio"] = flown / mission.reference_length_m
     if scenario.hurdles:
         clearance, _ = hurdle_clearance(flight)
         finite_clearance = clearance[np.isfinite(clearance)]

@@ -133,11 +133,12 @@ def _draw_hurdles(axes: Any, flight: Flight) -> None:
     scenario = flight.mission.scenario
     for index, hurdle in enumerate(scenario.hurdles):
         corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
-        axes.fill(corners[:, 0], corners[:, 1], color="0.55", alpha=0.6,
+        # drawn like the tracks: y (east) across, x (north) up
+        axes.fill(corners[:, 1], corners[:, 0], color="0.55", alpha=0.6,
                   label="hurdles" if index == 0 else None)
         center = corners[:-1].mean(axis=0)
-        axes.annotate(scenario.hurdle_name(index), center, ha="center", va="center",
-                      fontsize="small")
+        axes.annotate(scenario.hurdle_name(index), (center[1], center[0]), ha="center",
+                      va="center", fontsize="small")
 
 
 def plot_track(flight: Flight, path: str | os.PathLike[str]) -> Path:
@@ -221,10 +222,58 @@ def plot_3d(flight: Flight, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
+def plot_avoidance(flight: Flight, path: str | os.PathLike[str]) -> Path:
+    """The paper's Fig. 10: the x-y track, the hurdles and their outlines grown by the clearance,
+    the planned route, where hurdles were detected and the waypoints the avoider inserted."""
+    from quadpilot.guidance.avoidance import HurdleMap
+
+    plt = _pyplot()
+    assert flight.mission is not None
+    mission = flight.mission
+    scenario = mission.scenario
+    route = _planned_route(flight)
+    figure, axes = plt.subplots(figsize=(8, 8))
+    _draw_hurdles(axes, flight)
+    for index, grown in enumerate(HurdleMap(scenario).grown):
+        x, y = grown.exterior.xy
+        axes.plot(y, x, color="tab:red", lw=0.9, ls=":",
+                  label=f"grown by {scenario.avoidance.clearance:g} m" if index == 0 else None)
+    axes.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
+    axes.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
+    if mission.inserted:
+        inserted = np.array(mission.inserted)
+        axes.plot(inserted[:, 1], inserted[:, 0], "D", color="tab:green", ms=6,
+                  label="inserted waypoints")
+    if mission.detections:
+        seen = np.array([d.position[:2] for d in mission.detections])
+        axes.plot(seen[:, 1], seen[:, 0], "*", color="tab:orange", ms=13, label="detection")
+        for detection in mission.detections:
+            if detection.lookahead is not None:
+                axes.plot([detection.position[1], detection.lookahead[1]],
+                          [detection.position[0], detection.lookahead[0]], color="tab:orange",
+                          lw=1)
+    axes.set_xlabel("y (east) [m]")
+    axes.set_ylabel("x (north) [m]")
+    axes.set_aspect("equal", adjustable="datalim")
+    axes.grid(alpha=0.3)
+    axes.legend(loc="best", fontsize="small")
+    summary = flight.summary()
+    clearance = summary["min_clearance_m"]
+    shown = "n/a" if clearance is None else f"{clearance:.2f} m"
+    axes.set_title(f"{scenario.name}: hurdle avoidance ({scenario.avoidance.method}), "
+                   f"min clearance {shown}" + (", COLLIDED" if summary["collided"] else ""))
+    figure.tight_layout()
+    return save_figure(figure, path)
+
+
 MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
 
 
 def mission_figures(flight: Flight, folder: Path) -> list[Path]:
-    """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png."""
+    """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
+    and avoidance.png (Fig. 10) when the scenario has hurdles."""
     thin = _thinned(flight)
-    return [draw(thin, folder / name) for name, draw in MISSION_FIGURES.items()]
+    paths = [draw(thin, folder / name) for name, draw in MISSION_FIGURES.items()]
+    if flight.mission is not None and flight.mission.scenario.hurdles:
+        paths.append(plot_avoidance(flight, folder / "avoidance.png"))
+    return paths

@@ -354,8 +354,41 @@ class Simulation:
     @staticmethod
     def leg_duration(leg: np.ndarray) -> float:
         """How long the moving set-point of ``leg`` takes to reach its end, s."""
+        if leg[T.LEG_KIND] == T.KIND_STOP:
+            return float(leg[T.LEG_LENGTH])
         return float(T.profile_duration(leg[T.LEG_LENGTH], leg[T.LEG_SPEED],
-                                          leg[T.LEG_ACCELERATION]))
+                                        leg[T.LEG_ACCELERATION]))
+
+    @staticmethod
+    def leg_reference(leg: np.ndarray, since_start: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where the set-point of ``leg`` is ``since_start`` s after it started, and its velocity:
+        ``[x, y, altitude]`` (m) and ``[north, east, up]`` (m/s)."""
+        values = np.zeros(SETPOINT_SIZE)
+        T.leg_setpoint(leg, since_start, values)
+        up = np.array([1.0, 1.0, -1.0])
+        return values[0:3] * up, values[4:7] * up
+
+    @staticmethod
+    def stop(leg: np.ndarray, since_start: float, acceleration: float) -> np.ndarray:
+        """A leg that brings the moving set-point of ``leg``, ``since_start`` s after it started,
+        smoothly to rest where it is heading, decelerating at about ``acceleration`` m/s²."""
+        values = np.zeros(SETPOINT_SIZE)
+        T.leg_setpoint(leg, since_start, values)
+        direction = leg[T.LEG_DIRECTION : T.LEG_DIRECTION + 3]
+        speed = max(float(values[4:7] @ direction), 0.0)
+        accel = float(values[7:10] @ direction)
+        duration = 1.5 * speed / acceleration
+        if accel < 0.0 and speed > 0.0:  # already slowing: do not let the speed turn negative
+            duration = min(duration, 3.0 * speed / -accel)
+        row = np.zeros(SETPOINT_SIZE)
+        row[T.LEG_START : T.LEG_START + 3] = values[0:3]
+        row[T.LEG_DIRECTION : T.LEG_DIRECTION + 3] = direction
+        row[T.LEG_YAW] = leg[T.LEG_YAW]
+        row[T.LEG_LENGTH] = duration
+        row[T.LEG_SPEED] = speed
+        row[T.LEG_ACCELERATION] = accel
+        row[T.LEG_KIND] = T.KIND_STOP
+        return row
 
     def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> None:
         """Fly ``steps`` steps along ``leg`` (from :meth:`leg`), whose set-point started moving

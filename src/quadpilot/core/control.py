@@ -14,7 +14,7 @@ import numpy as np
 from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core._jit import jit
-from quadpilot.core.dynamics import density_ratio
+from quadpilot.core.dynamics import density_ratio, ned_velocity
 from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
 
 # Set-point layouts, one row of SETPOINT_SIZE numbers per step.
@@ -78,15 +78,8 @@ def position_loop(
     cos_pitch = math.cos(state[10])
     sin_yaw = math.sin(state[11])
     cos_yaw = math.cos(state[11])
-    u = state[3]
-    v = state[4]
-    w = state[5]
-    # NED velocity, R·[u v w]ᵀ (eq. 3)
-    north = (cos_pitch * cos_yaw * u + (sin_roll * sin_pitch * cos_yaw - cos_roll * sin_yaw) * v
-             + (cos_roll * sin_pitch * cos_yaw + sin_roll * sin_yaw) * w)
-    east = (cos_pitch * sin_yaw * u + (sin_roll * sin_pitch * sin_yaw + cos_roll * cos_yaw) * v
-            + (cos_roll * sin_pitch * sin_yaw - sin_roll * cos_yaw) * w)
-    down = -sin_pitch * u + sin_roll * cos_pitch * v + cos_roll * cos_pitch * w
+    north, east, down = ned_velocity(sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw,
+                                     state[3], state[4], state[5])
 
     gravity = params[P.GRAVITY]
     mass = params[P.MASS]
@@ -106,15 +99,19 @@ def position_loop(
     forward = -accel_forward / reference_gravity
     pitch_des = math.atan(forward)
     pitch_rate = -jerk_forward / reference_gravity / (1.0 + forward * forward)
+    # cos and sin of atan(forward), without calling them
+    cos_pitch_des = 1.0 / math.sqrt(1.0 + forward * forward)
+    sin_pitch_des = forward * cos_pitch_des
     if abs(pitch_des) > max_tilt:
         pitch_des = math.copysign(max_tilt, pitch_des)
         pitch_rate = 0.0
+        cos_pitch_des = math.cos(pitch_des)
+        sin_pitch_des = math.sin(pitch_des)
     # roll = atan(a_right·cos(pitch)/g)
-    cos_pitch_des = math.cos(pitch_des)
     right = accel_right * cos_pitch_des / reference_gravity
     roll_des = math.atan(right)
     right_rate = (jerk_right * cos_pitch_des
-                  - accel_right * math.sin(pitch_des) * pitch_rate) / reference_gravity
+                  - accel_right * sin_pitch_des * pitch_rate) / reference_gravity
     roll_rate = right_rate / (1.0 + right * right)
     if abs(roll_des) > max_tilt:
         roll_des = math.copysign(max_tilt, roll_des)

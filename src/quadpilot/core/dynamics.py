@@ -16,6 +16,23 @@ from quadpilot.core.mixer import inputs_from_squared_speeds
 
 
 @jit
+def ned_velocity(
+    sin_roll: float, cos_roll: float, sin_pitch: float, cos_pitch: float, sin_yaw: float,
+    cos_yaw: float, u: float, v: float, w: float,
+) -> tuple[float, float, float]:
+    """The body velocity ``[u, v, w]`` in NED (eq. 3): ``R·[u v w]ᵀ`` with
+    ``R = Rz(ψ)·Ry(θ)·Rx(φ)``, body to NED, from the angles' sines and cosines."""
+    north = (cos_pitch * cos_yaw * u
+             + (sin_roll * sin_pitch * cos_yaw - cos_roll * sin_yaw) * v
+             + (cos_roll * sin_pitch * cos_yaw + sin_roll * sin_yaw) * w)
+    east = (cos_pitch * sin_yaw * u
+            + (sin_roll * sin_pitch * sin_yaw + cos_roll * cos_yaw) * v
+            + (cos_roll * sin_pitch * sin_yaw - sin_roll * cos_yaw) * w)
+    down = -sin_pitch * u + sin_roll * cos_pitch * v + cos_roll * cos_pitch * w
+    return north, east, down
+
+
+@jit
 def rigid_body_derivatives(
     state: np.ndarray,
     u1: float,
@@ -43,18 +60,9 @@ def rigid_body_derivatives(
     sin_yaw = math.sin(state[11])
     cos_yaw = math.cos(state[11])
 
-    # eq. 3: ṗ = R·[u v w]ᵀ with R = Rz(ψ)·Ry(θ)·Rx(φ), body to NED
-    out[0] = (
-        cos_pitch * cos_yaw * u
-        + (sin_roll * sin_pitch * cos_yaw - cos_roll * sin_yaw) * v
-        + (cos_roll * sin_pitch * cos_yaw + sin_roll * sin_yaw) * w
-    )
-    out[1] = (
-        cos_pitch * sin_yaw * u
-        + (sin_roll * sin_pitch * sin_yaw + cos_roll * cos_yaw) * v
-        + (cos_roll * sin_pitch * sin_yaw - sin_roll * cos_yaw) * w
-    )
-    out[2] = -sin_pitch * u + sin_roll * cos_pitch * v + cos_roll * cos_pitch * w
+    # eq. 3: ṗ = R·[u v w]ᵀ
+    out[0], out[1], out[2] = ned_velocity(sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw,
+                                          cos_yaw, u, v, w)
 
     # eq. 5: translation in the body frame, thrust along −z body
     out[3] = r * v - q * w - gravity * sin_pitch

@@ -21,7 +21,14 @@ LEG_LENGTH = 7  # m
 LEG_SPEED = 8  # cruise speed, m/s
 LEG_ACCELERATION = 9  # m/s², for speeding up and slowing down
 LEG_TIME = 10  # time since the leg started, at the first step of the block, s
-LEG_SIZE = 11
+LEG_KIND = 11  # KIND_TRAVEL or KIND_STOP
+LEG_SIZE = 12
+
+# A leg is either a travel from rest to rest over LEG_LENGTH, or a stop: from speed LEG_SPEED and
+# acceleration LEG_ACCELERATION (along LEG_DIRECTION, at LEG_START) to rest in LEG_LENGTH seconds,
+# on a cubic velocity profile.  A stop lets guidance halt a moving set-point smoothly anywhere.
+KIND_TRAVEL = 0.0
+KIND_STOP = 1.0
 
 
 @jit
@@ -74,10 +81,34 @@ def profile(t: float, length: float, speed: float, acceleration: float
 
 
 @jit
+def stop_profile(t: float, duration: float, speed: float, acceleration: float
+                 ) -> tuple[float, float, float, float]:
+    """Distance, speed, acceleration and jerk ``t`` s into a stop from ``speed`` and
+    ``acceleration`` to rest in ``duration`` s: v(τ) = v0 (2τ³ − 3τ² + 1) + T a0 (τ³ − 2τ² + τ)."""
+    if duration <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    tau = min(max(t / duration, 0.0), 1.0)
+    tau2 = tau * tau
+    tau3 = tau2 * tau
+    push = duration * acceleration  # T·a0
+    v = speed * (2.0 * tau3 - 3.0 * tau2 + 1.0) + push * (tau3 - 2.0 * tau2 + tau)
+    s = duration * (speed * (0.5 * tau2 * tau2 - tau3 + tau)
+                    + push * (0.25 * tau2 * tau2 - 2.0 * tau3 / 3.0 + 0.5 * tau2))
+    if t >= duration:
+        return s, 0.0, 0.0, 0.0
+    a = (speed * (6.0 * tau2 - 6.0 * tau) + push * (3.0 * tau2 - 4.0 * tau + 1.0)) / duration
+    j = (speed * (12.0 * tau - 6.0) + push * (6.0 * tau - 4.0)) / (duration * duration)
+    return s, v, a, j
+
+
+@jit
 def leg_setpoint(leg: np.ndarray, t: float, out: np.ndarray) -> None:
     """The position-mode set-point (see :mod:`quadpilot.core.control`) of ``leg`` at time ``t``
     since the leg started: the reference point with its velocity, acceleration and jerk."""
-    s, v, a, j = profile(t, leg[LEG_LENGTH], leg[LEG_SPEED], leg[LEG_ACCELERATION])
+    if leg[LEG_KIND] == KIND_STOP:
+        s, v, a, j = stop_profile(t, leg[LEG_LENGTH], leg[LEG_SPEED], leg[LEG_ACCELERATION])
+    else:
+        s, v, a, j = profile(t, leg[LEG_LENGTH], leg[LEG_SPEED], leg[LEG_ACCELERATION])
     for k in range(3):
         direction = leg[LEG_DIRECTION + k]
         out[k] = leg[LEG_START + k] + s * direction

@@ -10,7 +10,7 @@ waypoints:
   - [0, 20, 10]
   - [0, 0, 10]
 hurdles:
-  - {name: block, vertices: [[8, -2], [12, -2], [12, 2], [8, 2]]}
+  - {name: wall, vertices: [[9.5, -3], [10.5, -3], [10.5, 3], [9.5, 3]]}
 avoidance: {method: geometric, lookahead: 5.0, clearance: 1.0}
 guidance: {cruise_speed: 2.0, acceptance_radius: 0.3, hold: 0.0}
 controller: {preset: paper}

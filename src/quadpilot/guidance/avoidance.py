@@ -1,0 +1,227 @@
+"""Hurdle detection and avoidance: the paper's triangular maneuver and the geometric planner.
+
+Both work in the x-y plane (x north, y east).  A hurdle matters to a leg unless the leg stays
+above its top (plus the clearance).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from quadpilot.scenario import Scenario
+
+# Each corner of a grown hurdle is a circular arc of radius = clearance, drawn as QUADRANT_SEGMENTS
+# straight pieces per quarter turn.  The pieces are pushed out to be tangent to the arc (the
+# radius is divided by cos(half the angle of a piece)), so the polygon contains the true grown
+# hurdle and a route along its edges keeps at least the clearance.
+QUADRANT_SEGMENTS = 8
+_CIRCUMSCRIBE = 1.0 / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+# Segments may run along the edges of a grown hurdle: they are tested against the grown hurdles
+# shrunk by this much, so that rounding cannot make a touching segment look blocked.
+_TOUCH = 1e-6
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """The grown hurdles that matter at one altitude band, merged where they touch or overlap."""
+
+    merged: list[shapely.Polygon]
+    test: shapely.Geometry  # merged, shrunk by _TOUCH, prepared
+    members: list[list[int]]  # which hurdles make up each merged polygon
+
+
+class HurdleMap:
+    """The scenario's hurdles, grown by the clearance, with segment tests and shortest routes."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.clearance = scenario.avoidance.clearance
+        self.footprints = [hurdle.polygon() for hurdle in scenario.hurdles]
+        self.grown = [self._grow(footprint, self.clearance) for footprint in self.footprints]
+        self.tops = [math.inf if hurdle.height is None else hurdle.height + self.clearance
+                     for hurdle in scenario.hurdles]
+        self._cache: dict[tuple[int, ...], Obstacles] = {}
+        self._cores: dict[int, shapely.Polygon] = {}
+
+    @staticmethod
+    def _grow(footprint: shapely.Polygon, distance: float) -> shapely.Polygon:
+        if distance <= 0.0:
+            return footprint
+        return footprint.buffer(distance * _CIRCUMSCRIBE, quad_segs=QUADRANT_SEGMENTS)
+
+    def relevant(self, lowest_altitude: float) -> tuple[int, ...]:
+        """The hurdles that reach above ``lowest_altitude`` (top plus clearance): a leg whose
+        lowest point is there must keep clear of them."""
+        return tuple(i for i, top in enumerate(self.tops) if top > lowest_altitude)
+
+    def obstacles(self, hurdles: tuple[int, ...]) -> Obstacles:
+        """The merged grown hurdles ``hurdles`` (cached)."""
+        if hurdles not in self._cache:
+            union = shapely.unary_union([self.grown[i] for i in hurdles]) if hurdles else (
+                shapely.Polygon())
+            merged = [union] if isinstance(union, shapely.Polygon) else list(
+                getattr(union, "geoms", []))
+            merged = [polygon for polygon in merged if not polygon.is_empty]
+            members = [[i for i in hurdles if polygon.intersects(self.grown[i])]
+                       for polygon in merged]
+            test = shapely.unary_union([polygon.buffer(-_TOUCH) for polygon in merged]) if (
+                merged) else shapely.Polygon()
+            shapely.prepare(test)
+            self._cache[hurdles] = Obstacles(merged, test, members)
+        return self._cache[hurdles]
+
+    def blocked(self, start: Point, end: Point, hurdles: tuple[int, ...]) -> bool:
+        """Whether the straight segment from ``start`` to ``end`` enters a grown hurdle."""
+        obstacles = self.obstacles(hurdles)
+        if not obstacles.merged:
+            return False
+        if start == end:
+            return bool(obstacles.test.intersects(shapely.Point(start)))
+        return bool(obstacles.test.intersects(shapely.LineString([start, end])))
+
+    def blocking_hurdles(self, start: Point, end: Point, hurdles: tuple[int, ...]) -> list[int]:
+        """Which of ``hurdles`` (grown) the segment enters."""
+        line = shapely.LineString([start, end]) if start != end else shapely.Point(start)
+        return [i for i in hurdles if self.grown[i].buffer(-_TOUCH).intersects(line)]
+
+    def strayed(self, start: Point, end: Point, hurdles: tuple[int, ...]) -> list[int]:
+        """Which of ``hurdles`` the segment comes closer to than three quarters of the clearance:
+        the in-flight test, with room for the tracking error of a route along the grown edges."""
+        if start == end:
+            return []
+        line = shapely.LineString([start, end])
+        return [i for i in hurdles if self._core(i).intersects(line)]
+
+    def _core(self, hurdle: int) -> shapely.Polygon:
+        if hurdle not in self._cores:
+            self._cores[hurdle] = self._grow(self.footprints[hurdle], 0.75 * self.clearance)
+            shapely.prepare(self._cores[hurdle])
+        return self._cores[hurdle]
+
+    def inside(self, point: Point, hurdles: tuple[int, ...]) -> int | None:
+        """The first of ``hurdles`` whose grown outline contains ``point``, if any."""
+        location = shapely.Point(point)
+        for i in hurdles:
+            if self.grown[i].buffer(-_TOUCH).contains(location):
+                return i
+        return None
+
+    def shortest_route(self, start: Point, end: Point, hurdles: tuple[int, ...]
+                       ) -> list[Point] | None:
+        """The shortest route from ``start`` to ``end`` that stays out of the grown ``hurdles``:
+        the shortest path on their visibility graph (its nodes are the corners of the merged
+        grown hurdles and the two ends).  None if there is no way through."""
+        if not self.blocked(start, end, hurdles):
+            return [start, end]
+        obstacles = self.obstacles(hurdles)
+        corners: list[Point] = []
+        for polygon in obstacles.merged:
+            for ring in (polygon.exterior, *polygon.interiors):
+                corners.extend((float(x), float(y)) for x, y in list(ring.coords)[:-1])
+        nodes = np.array([start, end, *corners], dtype=np.float64)
+        count = len(nodes)
+        first, second = np.triu_indices(count, k=1)
+        segments = shapely.linestrings(np.stack([nodes[first], nodes[second]], axis=1))
+        free = ~shapely.intersects(obstacles.test, segments)
+        first, second = first[free], second[free]
+        lengths = np.linalg.norm(nodes[first] - nodes[second], axis=1)
+        graph = csr_matrix((np.concatenate([lengths, lengths]),
+                            (np.concatenate([first, second]), np.concatenate([second, first]))),
+                           shape=(count, count))
+        distances, previous = dijkstra(graph, indices=0, return_predecessors=True)
+        if not math.isfinite(distances[1]):
+            return None
+        path = [1]
+        while path[-1] != 0:
+            path.append(int(previous[path[-1]]))
+        return [(float(nodes[i][0]), float(nodes[i][1])) for i in reversed(path)]
+
+    def reference_length(self) -> float | None:
+        """The horizontal length of the shortest route from the first waypoint through every
+        other in order that keeps the clearance (None if some leg has no way through)."""
+        total = 0.0
+        waypoints = self.scenario.waypoints
+        for here, there in itertools.pairwise(waypoints):
+            hurdles = self.relevant(min(here[2], there[2]))
+            route = self.shortest_route((here[0], here[1]), (there[0], there[1]), hurdles)
+            if route is None:
+                return None
+            total += route_length(route)
+        return total
+
+
+def route_length(route: Sequence[Point]) -> float:
+    """The length of a polyline in the plane, m."""
+    return float(sum(math.dist(a, b) for a, b in itertools.pairwise(route)))
+
+
+@dataclass(frozen=True)
+class PaperDetection:
+    """A detection by the paper's test: the look-ahead point and the hurdle and edge it flagged."""
+
+    lookahead: Point
+    hurdle: int
+    edge: int
+
+
+def paper_lookahead(current: Point, previous: Point, distance: float) -> Point | None:
+    """The paper's look-ahead point (eqs. 16–17): ``distance`` ahead of ``current`` along the line
+    through ``previous`` and ``current``, on the side the vehicle is moving to.
+
+    Where the path gradient is undefined (x does not change: the path is parallel to the y axis)
+    the point is taken straight along the motion.  None when the vehicle has not moved."""
+    dx = current[0] - previous[0]
+    dy = current[1] - previous[1]
+    if math.hypot(dx, dy) < 1e-9:
+        return None
+    if abs(dx) < 1e-12:  # the path is parallel to the y axis: eq. 16 is undefined
+        return current[0], current[1] + math.copysign(distance, dy)
+    gradient = dy / dx  # m_path
+    xn = current[0] + math.copysign(distance / math.sqrt(gradient * gradient + 1.0), dx)
+    return xn, gradient * (xn - current[0]) + current[1]
+
+
+def paper_detect(point: Point, scenario: Scenario, skip: set[int], threshold: float = 3.0
+                 ) -> PaperDetection | None:
+    """The paper's eq. 18: a hurdle is flagged when ``|yn − m_h·xn − c_h| < 3`` for one of its
+    edges, each edge taken as the infinite line through its two vertices (gradient m_h,
+    intercept c_h).  An edge parallel to the y axis (m_h undefined) is the line x = c and is
+    flagged when ``|xn − c| < 3``.  Hurdles in ``skip`` are not tested."""
+    xn, yn = point
+    for index, hurdle in enumerate(scenario.hurdles):
+        if index in skip:
+            continue
+        vertices = hurdle.vertices
+        for edge in range(len(vertices)):
+            (x1, y1), (x2, y2) = vertices[edge], vertices[(edge + 1) % len(vertices)]
+            if abs(x2 - x1) < 1e-12:
+                residual = xn - x1
+            else:
+                gradient = (y2 - y1) / (x2 - x1)
+                intercept = y1 - gradient * x1
+                residual = yn - gradient * xn - intercept
+            if abs(residual) < threshold:
+                return PaperDetection((xn, yn), index, edge)
+    return None
+
+
+def paper_new_waypoint(scenario: Scenario, hurdle: int, toward: Point) -> Point:
+    """The paper's three-step maneuver, step 3: the vertex of ``hurdle`` closest to the next
+    waypoint ``toward``, pushed outward (away from the hurdle's centroid) by the clearance."""
+    polygon = scenario.hurdles[hurdle].polygon()
+    centroid = polygon.centroid
+    vertex = min(scenario.hurdles[hurdle].vertices, key=lambda v: math.dist(v, toward))
+    away = np.array([vertex[0] - centroid.x, vertex[1] - centroid.y])
+    norm = float(np.linalg.norm(away))
+    push = scenario.avoidance.clearance * away / norm if norm > 0 else np.zeros(2)
+    return float(vertex[0] + push[0]), float(vertex[1] + push[1])

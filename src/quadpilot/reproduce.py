@@ -1,0 +1,112 @@
+"""``quadpilot reproduce``: every figure of the paper (Figs. 4–10, Table 1) and a report."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from quadpilot.control import Controller
+from quadpilot.experiments import Axis, StepResult, step_experiment
+from quadpilot.flight import Flight
+from quadpilot.mission import fly
+from quadpilot.plots import plot_avoidance, plot_step, plot_track
+from quadpilot.scenario import load_scenario
+
+STEP_FIGURES: list[tuple[int, Axis, str]] = [  # figure, axis, the paper's words
+    (4, "roll", "fast transient, no overshoot, quick settling"),
+    (5, "pitch", "fast transient, no overshoot, quick settling"),
+    (6, "yaw", "fast transient, no overshoot, quick settling"),
+    (7, "x", "slightly slower than the attitude, equally accurate"),
+    (8, "y", "slightly slower than the attitude, equally accurate"),
+]
+
+
+def _step_row(figure: int, result: StepResult, claim: str) -> str:
+    info = result.info
+    angle = result.axis in ("roll", "pitch", "yaw")
+    unit = "rad" if angle else "m"
+    settling = "not settled" if math.isnan(info.settling_time) else f"{info.settling_time:.2f} s"
+    return (f"| Fig. {figure} | {result.axis} 1 {unit}{' (ideal)' if result.ideal else ''} | "
+            f"{info.rise_time:.2f} s | {info.overshoot_percent:.2f} % | {settling} | "
+            f"{info.steady_state_error:.2g} {unit} | {claim} |")
+
+
+def _mission_line(label: str, flight: Flight) -> str:
+    s = flight.summary()
+    clearance = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.2f} m"
+    ratio = "—" if s["path_ratio"] is None else f"{s['path_ratio']:.3f}"
+    return (f"| {label} | {s['waypoints_reached']} of {s['waypoints']} | "
+            f"{s['rms_cross_track_m'] * 1000:.1f} mm | {s['max_cross_track_m'] * 1000:.1f} mm | "
+            f"{clearance} | {'yes' if s['collided'] else 'no'} | {s['detections']} | {ratio} | "
+            f"{s['flight_time_s']:.1f} s |")
+
+
+def reproduce(folder: Path) -> list[Path]:
+    """Fly the paper's experiments and write their figures and ``report.md`` into ``folder``."""
+    written: list[Path] = []
+    rows = []
+    for figure, axis, claim in STEP_FIGURES:
+        result = step_experiment(axis, 1.0, ideal=axis in ("roll", "pitch", "yaw"))
+        written.append(plot_step(result, folder / f"fig{figure}_{axis}_step.png"))
+        rows.append(_step_row(figure, result, claim))
+    square = fly("paper-square")
+    written.append(plot_track(square, folder / "fig9_square_route.png"))
+    hurdle = load_scenario("paper-hurdle")
+    paper = fly(hurdle.model_copy(
+        update={"avoidance": hurdle.avoidance.model_copy(update={"method": "paper"})}))
+    geometric = fly(hurdle)
+    written.append(plot_avoidance(paper, folder / "fig10_paper_method.png"))
+    written.append(plot_avoidance(geometric, folder / "fig10_geometric.png"))
+
+    gains = Controller.preset("paper")
+    report = [
+        "# quadpilot reproduces the paper",
+        "",
+        '"Trajectory Tracking and Hurdle Avoidance for an Autonomous Quadrotor UAV", flown by '
+        "quadpilot with the default vehicle (Luukkonen 2011) and the paper's gains.",
+        "",
+        "## Table 1: gains of the PD controllers",
+        "",
+        "| angle | Kp (N·m/rad) | Kd (N·m·s/rad) |",
+        "|---|---|---|",
+        f"| pitch | {gains.attitude.pitch.kp:g} | {gains.attitude.pitch.kd:g} |",
+        f"| roll | {gains.attitude.roll.kp:g} | {gains.attitude.roll.kd:g} |",
+        f"| yaw | {gains.attitude.yaw.kp:g} | {gains.attitude.yaw.kd:g} |",
+        "",
+        "The paper gives no position gains; quadpilot's (placed analytically, see "
+        f"`quadpilot.control`): kp = {gains.position.kp:g} s⁻², kd = {gains.position.kd:g} s⁻¹; "
+        f"altitude kp = {gains.altitude.kp:g}, kd = {gains.altitude.kd:g}.",
+        "",
+        "## Figs. 4–8: unit-step responses",
+        "",
+        "| figure | step | rise time (10–90 %) | overshoot | settling (2 %) | "
+        "steady-state error | the paper |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        *(f"![Fig. {figure}](fig{figure}_{axis}_step.png)" for figure, axis, _ in STEP_FIGURES),
+        "",
+        "## Fig. 9: square trajectory tracking; Fig. 10: hurdle avoidance",
+        "",
+        "| flight | waypoints | RMS cross-track | max cross-track | min clearance | collided | "
+        "detections | path ratio | flight time |",
+        "|---|---|---|---|---|---|---|---|---|",
+        _mission_line("Fig. 9, paper-square", square),
+        _mission_line("Fig. 10, paper-hurdle, the paper's method", paper),
+        _mission_line("Fig. 10, paper-hurdle, geometric avoider", geometric),
+        "",
+        "The paper: the quadrotor \"accurately followed its desired trajectory and effectively "
+        "avoided hurdles in its path\". Its method flags a hurdle whenever the look-ahead point "
+        "comes within 3 m of any edge's infinite line, so it detects hurdles on legs that never "
+        "come near them and flies detours there too (its path ratio); the geometric avoider "
+        "keeps the full clearance on the shortest route.",
+        "",
+        "![Fig. 9](fig9_square_route.png)",
+        "![Fig. 10, the paper's method](fig10_paper_method.png)",
+        "![Fig. 10, geometric](fig10_geometric.png)",
+        "",
+    ]
+    path = folder / "report.md"
+    path.write_text("\n".join(report), encoding="utf-8")
+    written.append(path)
+    return written

@@ -1,0 +1,241 @@
+"""Hurdle avoidance: the paper's method as written, and the geometric avoider's guarantees."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import quadpilot as qp
+from quadpilot.guidance.avoidance import (
+    HurdleMap,
+    paper_detect,
+    paper_lookahead,
+    paper_new_waypoint,
+    route_length,
+)
+from quadpilot.guidance.waypoints import WaypointFollower
+from quadpilot.scenario import Hurdle, Scenario, parse_scenario
+
+SUITE = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "suite").glob("*.yaml"))
+
+
+def with_method(scenario: Scenario, method: str) -> Scenario:
+    return scenario.model_copy(
+        update={"avoidance": scenario.avoidance.model_copy(update={"method": method})})
+
+
+def test_the_suite_has_the_cases_the_issue_names() -> None:
+    assert len(SUITE) >= 10
+
+
+@pytest.mark.parametrize("path", SUITE, ids=[path.stem for path in SUITE])
+def test_geometric_avoider_flies_every_suite_case_safely_and_short(path: Path) -> None:
+    scenario = qp.load_scenario(path)
+    assert scenario.avoidance.method == "geometric"
+    summary = qp.fly(scenario).summary()
+    assert summary["status"] == "completed" and summary["reached_all_waypoints"]
+    assert not summary["collided"]
+    assert summary["min_clearance_m"] >= 0.8 * scenario.avoidance.clearance
+    assert summary["path_ratio"] <= 1.05
+    assert summary["detections"] >= 1 and summary["inserted_waypoints"] >= 1
+
+
+def test_paper_method_avoids_the_paper_hurdle() -> None:
+    flight = qp.fly(with_method(qp.load_scenario("paper-hurdle"), "paper"))
+    summary = flight.summary()
+    assert summary["status"] == "completed" and summary["reached_all_waypoints"]
+    assert not summary["collided"] and summary["min_clearance_m"] > 0.0
+    assert summary["detections"] >= 1
+    assert flight.mission is not None
+    first = flight.mission.detections[0]
+    assert first.hurdles == (0,) and first.lookahead is not None
+
+
+def test_paper_method_fails_where_the_paper_says_nothing() -> None:
+    # the 4 m block: the straight line to the far vertex cuts the near corner
+    flight = qp.fly(with_method(qp.load_scenario(SUITE[0]), "paper"))
+    assert flight.summary()["collided"]
+
+
+def test_paper_lookahead_follows_eqs_16_and_17() -> None:
+    # moving along y = 2x + 1 toward +x: d/√(m²+1) ahead in x
+    point = paper_lookahead((1.0, 3.0), (0.0, 1.0), 5.0)
+    assert point is not None
+    assert point[0] == pytest.approx(1.0 + 5.0 / math.sqrt(5.0))
+    assert point[1] == pytest.approx(2.0 * point[0] + 1.0)
+    assert math.dist(point, (1.0, 3.0)) == pytest.approx(5.0)
+    backwards = paper_lookahead((0.0, 1.0), (1.0, 3.0), 5.0)  # the sign follows the motion
+    assert backwards is not None and backwards[0] < 0.0
+    # a path parallel to the y axis: eq. 16 is undefined, the point is taken along the motion
+    assert paper_lookahead((2.0, 5.0), (2.0, 4.0), 5.0) == (2.0, 10.0)
+    assert paper_lookahead((2.0, 5.0), (2.0, 5.0), 5.0) is None
+
+
+def test_paper_detection_uses_infinite_edge_lines() -> None:
+    scenario = parse_scenario(
+        "waypoints: [[0, 0, 10], [50, 0, 10]]\n"
+        "hurdles: [{vertices: [[10, 10], [12, 10], [12, 12], [10, 12]]}]\n", "x")
+    # |yn − m·xn − c| < 3 for the edge y = 10, however far along the line
+    detection = paper_detect((100.0, 8.0), scenario, set())
+    assert detection is not None and detection.hurdle == 0
+    assert paper_detect((100.0, 6.0), scenario, set()) is None
+    # the edges x = 10 and x = 12 are parallel to the y axis: |xn − c| < 3
+    assert paper_detect((7.5, -50.0), scenario, set()) is not None
+    assert paper_detect((6.5, -50.0), scenario, set()) is None
+    assert paper_detect((100.0, 8.0), scenario, {0}) is None  # a held hurdle is not tested
+
+
+def test_paper_new_waypoint_is_the_vertex_nearest_the_goal_pushed_out() -> None:
+    scenario = qp.load_scenario(SUITE[0])  # block [8, 12] × [−2, 2], clearance 1
+    x, y = paper_new_waypoint(scenario, 0, (20.0, 1.0))
+    assert (x, y) == pytest.approx((12.0 + 1 / math.sqrt(2), 2.0 + 1 / math.sqrt(2)))
+
+
+def _tangent_and_arc(start: float, end: float, near: float, side: float, radius: float) -> float:
+    """Exact shortest length from (start, 0) to (end, 0) around the square [near, near + side] ×
+    [−side/2, side/2] grown by ``radius`` (rounded corners), the goal mirroring the start."""
+    half = side / 2
+    centre = np.array([near, half])  # the corner the route turns round first
+    to_start = np.array([start, 0.0]) - centre
+    distance = float(np.linalg.norm(to_start))
+    tangent = math.sqrt(distance**2 - radius**2)
+    start_angle = math.atan2(to_start[1], to_start[0]) % (2 * math.pi)
+    touch = (start_angle - math.acos(radius / distance)) % (2 * math.pi)  # the upper tangent
+    arc = touch - math.pi / 2
+    assert 0 < arc < math.pi / 2 and math.isclose(end - (near + side), near - start)
+    return 2 * (tangent + radius * arc) + side
+
+
+@pytest.mark.parametrize(("side", "radius"), [(4.0, 1.0), (2.0, 0.5), (6.0, 2.0)])
+def test_reference_length_against_the_tangent_and_arc_detour(side: float, radius: float) -> None:
+    near = 10.0 - side / 2
+    text = (f"waypoints: [[0, 0, 10], [20, 0, 10]]\navoidance: {{clearance: {radius}}}\n"
+            f"hurdles: [{{vertices: [[{near}, {-side / 2}], [{near + side}, {-side / 2}], "
+            f"[{near + side}, {side / 2}], [{near}, {side / 2}]]}}]\n")
+    exact = _tangent_and_arc(0.0, 20.0, near, side, radius)
+    reference = HurdleMap(parse_scenario(text, "square")).reference_length()
+    assert reference is not None
+    assert exact <= reference <= exact + 0.01  # the grown outline contains the exact arcs
+
+
+def test_a_clear_route_has_the_straight_reference() -> None:
+    scenario = qp.load_scenario("paper-square")
+    assert HurdleMap(scenario).reference_length() == pytest.approx(80.0)
+
+
+def test_waypoint_within_the_clearance_is_refused_before_take_off() -> None:
+    scenario = parse_scenario(
+        "waypoints: [[0, 0, 10], [11.5, 0, 10]]\n"
+        "hurdles: [{name: block, vertices: [[8, -2], [11, -2], [11, 2], [8, 2]]}]\n", "near")
+    with pytest.raises(qp.InputError, match=r"waypoint 1 \[11.5, 0.0, 10.0\] is within the "
+                                            r"clearance \(1 m\) of hurdle 'block'"):
+        qp.fly(scenario)
+
+
+def test_an_enclosed_waypoint_is_refused_naming_the_hurdles() -> None:
+    ring = ("hurdles:\n"
+            "  - {name: north, vertices: [[14, 6], [16, 6], [16, 14], [14, 14]]}\n"
+            "  - {name: south, vertices: [[4, 6], [6, 6], [6, 14], [4, 14]]}\n"
+            "  - {name: east, vertices: [[4, 14], [16, 14], [16, 16], [4, 16]]}\n"
+            "  - {name: west, vertices: [[4, 4], [16, 4], [16, 6], [4, 6]]}\n")
+    scenario = parse_scenario("waypoints: [[0, 0, 10], [10, 10, 10]]\n" + ring, "ring")
+    with pytest.raises(qp.InputError) as error:
+        qp.fly(scenario)
+    message = str(error.value)
+    assert "no route keeping the clearance reaches waypoint 1" in message
+    for name in ("north", "south", "east", "west"):
+        assert repr(name) in message
+
+
+def test_a_route_lost_in_flight_ends_hovering_with_the_reason() -> None:
+    scenario = parse_scenario("waypoints: [[0, 0, 5], [6, 0, 5], [6, 6, 5]]\n", "lost")
+
+    class Blocked:
+        def plan(self, start: tuple[float, float, float], target: tuple[float, float, float],
+                 now: float) -> list[tuple[float, float, float]] | None:
+            return None if target == (6.0, 6.0, 5.0) else [target]
+
+        def monitor(self, *args: object) -> None:
+            return None
+
+        def reached(self, waypoint: int) -> None:
+            return None
+
+    simulation = qp.Simulation(qp.Vehicle.preset("luukkonen2011"), np.zeros(12))
+    follower = WaypointFollower(simulation, [scenario.start, *scenario.waypoints],
+                                scenario.guidance, tick=20, avoider=Blocked())
+    while True:
+        state = simulation.state
+        decision = follower.decide(simulation.time, (state[0], state[1], -state[2]))
+        if decision is None:
+            break
+        simulation.run_leg(decision.leg, decision.since_start, decision.steps)
+    assert follower.failure is not None and "no way to waypoint 2" in follower.failure
+    assert len(follower.reached) == 2
+    final = simulation.state
+    assert math.dist((final[0], final[1], -final[2]), (6.0, 0.0, 5.0)) < 0.05  # hovering there
+
+
+def test_fly_reports_detections_and_draws_figure_10(tmp_path: Path) -> None:
+    flight = qp.fly("paper-hurdle")
+    summary = flight.summary()
+    assert summary["detections"] == 1 and summary["inserted_waypoints"] > 0
+    assert summary["reference_length_m"] > 80.0 and summary["path_ratio"] <= 1.05
+    names = sorted(path.name for path in flight.save_figures(tmp_path))
+    assert names == ["avoidance.png", "time.png", "track.png", "track3d.png"]
+
+
+@st.composite
+def convex_layouts(draw: st.DrawFn) -> list[list[tuple[float, float]]]:
+    """Up to four random convex hurdles between (0, 0) and (30, 0), not overlapping."""
+    count = draw(st.integers(1, 4))
+    polygons: list[shapely.Polygon] = []
+    for _ in range(count):
+        cx = draw(st.floats(6.0, 24.0))
+        cy = draw(st.floats(-5.0, 5.0))
+        size = draw(st.floats(0.5, 3.0))
+        angles = sorted(draw(st.lists(st.floats(0.0, 2 * math.pi), min_size=3, max_size=7)))
+        radii = draw(st.lists(st.floats(0.4, 1.0), min_size=len(angles), max_size=len(angles)))
+        points = [(cx + size * r * math.cos(a), cy + size * r * math.sin(a))
+                  for a, r in zip(angles, radii, strict=True)]
+        hull = shapely.MultiPoint(points).convex_hull
+        if not isinstance(hull, shapely.Polygon) or hull.area < 0.05:
+            continue
+        if any(hull.intersects(other) for other in polygons):
+            continue
+        polygons.append(hull)
+    assume(polygons)
+    return [[(round(x, 3), round(y, 3)) for x, y in list(p.exterior.coords)[:-1]]
+            for p in polygons]
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(convex_layouts())
+def test_random_convex_hurdles_are_never_entered(layout: list[list[tuple[float, float]]]) -> None:
+    hurdles = [Hurdle(name=f"h{i}", vertices=vertices) for i, vertices in enumerate(layout)]
+    scenario = Scenario(name="random", waypoints=[(0.0, 0.0, 10.0), (30.0, 0.0, 10.0)],
+                        hurdles=hurdles)
+    try:
+        flight = qp.fly(scenario)
+    except qp.InputError:
+        # refused before take-off: then there must really be no safe route
+        hurdle_map = HurdleMap(scenario)
+        blocked_end = any(hurdle_map.inside(point, hurdle_map.relevant(10.0)) is not None
+                          for point in ((0.0, 0.0), (30.0, 0.0)))
+        assert blocked_end or hurdle_map.reference_length() is None
+        return
+    summary = flight.summary()
+    assert summary["reached_all_waypoints"]
+    assert not summary["collided"]
+    assert summary["min_clearance_m"] >= 0.8
+    assert summary["path_ratio"] <= 1.05
+
+
+def test_route_length() -> None:
+    assert route_length([(0, 0), (3, 4), (3, 10)]) == pytest.approx(11.0)
