@@ -189,6 +189,23 @@ def main() -> None:
         print(f"closed loop (cascade PD), {seconds:g} s flight, atmosphere={atmosphere:8s}"
               f" {steps / closed:12,.0f} steps/s  ({seconds / closed:,.0f}x real time)")
 
+    from quadpilot.batch import fly_batch
+
+    vehicles = 1000
+    batch_seconds = 1.0 if args.quick else 5.0
+    targets = np.tile([1.0, 0.0, 10.0, 0.0], (vehicles, 1))
+    targets[:, 0] = np.linspace(0.0, 2.0, vehicles)
+    batch_steps = round(batch_seconds / DT)
+    for atmosphere in ATMOSPHERES:
+        environment = qp.Environment(atmosphere=atmosphere)
+        fly_batch(vehicle, state0, targets[:2], 10 * DT, environments=environment)  # warm-up
+        batched = best_of(3, lambda: fly_batch(
+            vehicle, state0, targets, batch_seconds, environments=environment,  # noqa: B023
+            record_every=batch_steps))
+        print(f"batched set-point flights, N = {vehicles}, {batch_seconds:g} s each, "
+              f"atmosphere={atmosphere:8s} {vehicles * batch_steps / batched:12,.0f} "
+              "vehicle-steps/s")
+
     qp.fly("paper-square")  # compiled and warm
     mission_wall = best_of(repeats, lambda: qp.fly("paper-square"))
     simulated = float(qp.fly("paper-square").t[-1])

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
 
+from quadpilot.batch import fly_batch
 from quadpilot.control import Controller
 from quadpilot.core import state as S
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError
 from quadpilot.flight import Flight
 from quadpilot.metrics import StepInfo, step_info
-from quadpilot.simulation import Simulation
+from quadpilot.simulation import SetpointMode
 from quadpilot.vehicle import Vehicle
 
 Axis = Literal["roll", "pitch", "yaw", "x", "y", "altitude"]
@@ -45,6 +47,56 @@ class StepResult:
         return self.flight.column(RESPONSE_COLUMN[self.axis])
 
 
+def _setpoint(axis: Axis, size: float) -> tuple[np.ndarray, SetpointMode]:
+    if axis in ATTITUDE_AXES:
+        attitude = np.zeros(3)
+        attitude[ATTITUDE_AXES.index(axis)] = size
+        return attitude, "attitude"
+    setpoint = np.array([0.0, 0.0, START_ALTITUDE, 0.0])
+    setpoint[("x", "y", "altitude").index(axis)] += size
+    return setpoint, "position"
+
+
+def step_grid(
+    axis: Axis,
+    controllers: Sequence[Controller],
+    size: float = 1.0,
+    *,
+    ideal: bool = False,
+    duration: float | None = None,
+    vehicle: Vehicle | None = None,
+    environment: Environment | None = None,
+    dt: float = 0.001,
+) -> list[StepResult]:
+    """The step experiment of :func:`step_experiment` for each of ``controllers`` (a gain grid),
+    flown together in one batched, compiled call."""
+    if axis not in AXES:
+        raise InputError(f"unknown step axis {axis!r} (choose from {', '.join(AXES)})")
+    if not np.isfinite(size) or size == 0.0:
+        raise InputError(f"step size must be a finite, non-zero number, got {size}")
+    if not controllers:
+        raise InputError("a gain grid needs at least one controller")
+    vehicle = vehicle if vehicle is not None else Vehicle.preset("luukkonen2011")
+    state0 = np.zeros(S.RIGID_BODY_SIZE)
+    state0[S.Z] = -START_ALTITUDE
+    setpoint, mode = _setpoint(axis, size)
+    seconds = DEFAULT_DURATION[axis] if duration is None else duration
+    batch = fly_batch(vehicle, state0, np.tile(setpoint, (len(controllers), 1)), seconds,
+                      mode=mode, controllers=list(controllers), environments=environment,
+                      dt=dt, ideal=ideal)
+    results = []
+    for index in range(len(controllers)):
+        failure = batch.failure(index)
+        if failure is not None:
+            raise failure
+        flight = batch.flight(index)
+        response = flight.column(RESPONSE_COLUMN[axis])
+        initial = float(response[0])
+        info = step_info(flight.t, response, target=initial + size, initial=initial)
+        results.append(StepResult(axis=axis, size=size, ideal=ideal, flight=flight, info=info))
+    return results
+
+
 def step_experiment(
     axis: Axis,
     size: float = 1.0,
@@ -61,28 +113,9 @@ def step_experiment(
     Attitude steps (roll, pitch, yaw) fly the inner loop alone with the thrust held at the
     weight; position and altitude steps fly the whole cascade.  With ``ideal`` the controller's
     u1..u4 are applied exactly, with no rotor limits.  The flight fails with
-    :class:`~quadpilot.errors.FlightDiverged` only if the numbers do.
+    :class:`~quadpilot.errors.FlightDiverged` only if the numbers do.  (A batch of one: see
+    :func:`step_grid` for many controllers at once.)
     """
-    if axis not in AXES:
-        raise InputError(f"unknown step axis {axis!r} (choose from {', '.join(AXES)})")
-    if not np.isfinite(size) or size == 0.0:
-        raise InputError(f"step size must be a finite, non-zero number, got {size}")
-    vehicle = vehicle if vehicle is not None else Vehicle.preset("luukkonen2011")
-    state0 = np.zeros(S.RIGID_BODY_SIZE)
-    state0[S.Z] = -START_ALTITUDE
-    simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
-                            dt=dt, ideal=ideal)
-    seconds = DEFAULT_DURATION[axis] if duration is None else duration
-    if axis in ATTITUDE_AXES:
-        attitude = np.zeros(3)
-        attitude[ATTITUDE_AXES.index(axis)] = size
-        simulation.run(attitude, seconds, mode="attitude")
-    else:
-        setpoint = np.array([0.0, 0.0, START_ALTITUDE, 0.0])
-        setpoint[("x", "y", "altitude").index(axis)] += size
-        simulation.run(setpoint, seconds, mode="position")
-    flight = simulation.flight()
-    response = flight.column(RESPONSE_COLUMN[axis])
-    initial = float(response[0])
-    info = step_info(flight.t, response, target=initial + size, initial=initial)
-    return StepResult(axis=axis, size=size, ideal=ideal, flight=flight, info=info)
+    law = controller if controller is not None else Controller.preset("paper")
+    return step_grid(axis, [law], size, ideal=ideal, duration=duration, vehicle=vehicle,
+                     environment=environment, dt=dt)[0]

@@ -166,6 +166,87 @@ def open_loop(
 SetpointMode = Literal["position", "attitude"]
 
 
+def _validated_rows(values: ArrayLike | None, width: int, n_steps: int, name: str,
+                    layout: str) -> np.ndarray | None:
+    if values is None:
+        return None
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape == (width,):
+        array = array.reshape(1, width)
+    elif array.ndim != 2 or array.shape != (n_steps, width):
+        raise InputError(
+            f"{name} must be ({width},) or (n_steps, {width}) = ({n_steps}, {width}) rows of "
+            f"{layout}, got shape {array.shape}"
+        )
+    if not np.all(np.isfinite(array)):
+        row = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise InputError(f"{name} row {row} is not finite: {array[row].tolist()}")
+    return array
+
+
+def kernel_setpoints(
+    setpoints: ArrayLike, mode: SetpointMode, n_steps: int, weight: float,
+    thrust: float | None = None, velocity: ArrayLike | None = None,
+    acceleration: ArrayLike | None = None,
+) -> tuple[np.ndarray, int]:
+    """Set-points as the compiled loop reads them (:mod:`quadpilot.core.control`), from the
+    user's layout (see :class:`Simulation`); ``weight`` (N) is the default attitude-mode thrust."""
+    if mode == "attitude":
+        angles = _validated_rows(setpoints, 3, n_steps, "attitude set-points",
+                                 "[roll, pitch, yaw]")
+        assert angles is not None
+        if velocity is not None or acceleration is not None:
+            raise InputError("velocity and acceleration feed-forward need position mode")
+        kernel = np.zeros((angles.shape[0], SETPOINT_SIZE))
+        kernel[:, :3] = angles
+        kernel[:, 3] = weight if thrust is None else thrust
+        return kernel, ATTITUDE_MODE
+    if mode != "position":
+        raise InputError(f"unknown set-point mode {mode!r} (position or attitude)")
+    position = _validated_rows(setpoints, 4, n_steps, "position set-points",
+                               "[x, y, altitude, yaw]")
+    moving = [_validated_rows(values, 3, n_steps, name, "[north, east, up]")
+              for values, name in ((velocity, "velocity"), (acceleration, "acceleration"))]
+    assert position is not None
+    rows = max([position.shape[0]] + [m.shape[0] for m in moving if m is not None])
+    kernel = np.zeros((rows, SETPOINT_SIZE))
+    kernel[:, :4] = position
+    kernel[:, 2] = -kernel[:, 2]  # altitude up → z down
+    for first, values in zip((4, 7), moving, strict=True):
+        if values is not None:
+            kernel[:, first : first + 3] = values
+            kernel[:, first + 2] = -kernel[:, first + 2]  # up → down
+    return kernel, POSITION_MODE
+
+
+def kernel_state(vehicle: Vehicle, environment: Environment, state0: ArrayLike) -> np.ndarray:
+    """The 16-entry state the loops integrate: ``state0`` (12 entries, validated) and the rotors
+    turning at the hover speed for the start altitude (within the rotor limits)."""
+    rigid_body = _initial_state(state0)
+    state = np.empty(S.SIZE)
+    state[: S.RIGID_BODY_SIZE] = rigid_body
+    hover = vehicle.hover_rotor_speed(environment, -rigid_body[S.Z])
+    state[S.ROTOR :] = min(max(hover, vehicle.rotor_speed_min),
+                           vehicle.rotor_speed_max or math.inf)
+    return state
+
+
+def flight_channels(references: np.ndarray, inputs: np.ndarray, rotor_commands: np.ndarray,
+                    saturated: np.ndarray) -> dict[str, np.ndarray]:
+    """The closed-loop log's channels, from the kernel's reference, input and command rows."""
+    return {
+        "x_ref": references[:, 0],
+        "y_ref": references[:, 1],
+        "altitude_ref": -references[:, 2],
+        "roll_ref": references[:, 3],
+        "pitch_ref": references[:, 4],
+        "yaw_ref": references[:, 5],
+        **{f"u{k + 1}": inputs[:, k] for k in range(4)},
+        **{f"omega{k + 1}_cmd": rotor_commands[:, k] for k in range(4)},
+        "saturated": saturated,
+    }
+
+
 class Simulation:
     """A closed-loop flight that can be advanced block by block.
 
@@ -204,7 +285,7 @@ class Simulation:
         except ValueError as error:
             raise InputError(str(error)) from None
         self._params = pack_params(vehicle, self.environment)
-        rigid_body = _initial_state(state0)
+        start = kernel_state(vehicle, self.environment, state0)
         self._memory = np.zeros(G.MEMORY_SIZE)
         self._states: np.ndarray
         self._references: np.ndarray
@@ -214,10 +295,7 @@ class Simulation:
         self._capacity = 0
         self._rows = 1
         self._grow(1024)
-        self._states[0, : S.RIGID_BODY_SIZE] = rigid_body
-        hover = vehicle.hover_rotor_speed(self.environment, -rigid_body[S.Z])
-        self._states[0, S.ROTOR :] = min(max(hover, vehicle.rotor_speed_min),
-                                         vehicle.rotor_speed_max or math.inf)
+        self._states[0] = start
         self._last: tuple[np.ndarray, int] | None = None
         self._failure: FlightDiverged | None = None
 
@@ -257,54 +335,6 @@ class Simulation:
         """The current 12-entry state (a copy)."""
         return np.array(self._states[self._rows - 1, : S.RIGID_BODY_SIZE])
 
-    @staticmethod
-    def _validated_rows(values: ArrayLike | None, width: int, n_steps: int, name: str,
-                        layout: str) -> np.ndarray | None:
-        if values is None:
-            return None
-        array = np.asarray(values, dtype=np.float64)
-        if array.shape == (width,):
-            array = array.reshape(1, width)
-        elif array.ndim != 2 or array.shape != (n_steps, width):
-            raise InputError(
-                f"{name} must be ({width},) or (n_steps, {width}) = ({n_steps}, {width}) rows of "
-                f"{layout}, got shape {array.shape}"
-            )
-        if not np.all(np.isfinite(array)):
-            row = int(np.argwhere(~np.isfinite(array))[0][0])
-            raise InputError(f"{name} row {row} is not finite: {array[row].tolist()}")
-        return array
-
-    def _kernel_setpoints(
-        self, setpoints: ArrayLike, mode: SetpointMode, n_steps: int, thrust: float | None,
-        velocity: ArrayLike | None, acceleration: ArrayLike | None,
-    ) -> tuple[np.ndarray, int]:
-        if mode == "attitude":
-            angles = self._validated_rows(setpoints, 3, n_steps, "attitude set-points",
-                                          "[roll, pitch, yaw]")
-            assert angles is not None
-            if velocity is not None or acceleration is not None:
-                raise InputError("velocity and acceleration feed-forward need position mode")
-            kernel = np.zeros((angles.shape[0], SETPOINT_SIZE))
-            kernel[:, :3] = angles
-            weight = self.vehicle.mass * self.environment.gravity
-            kernel[:, 3] = weight if thrust is None else thrust
-            return kernel, ATTITUDE_MODE
-        position = self._validated_rows(setpoints, 4, n_steps, "position set-points",
-                              "[x, y, altitude, yaw]")
-        moving = [self._validated_rows(values, 3, n_steps, name, "[north, east, up]")
-                  for values, name in ((velocity, "velocity"), (acceleration, "acceleration"))]
-        assert position is not None
-        rows = max([position.shape[0]] + [m.shape[0] for m in moving if m is not None])
-        kernel = np.zeros((rows, SETPOINT_SIZE))
-        kernel[:, :4] = position
-        kernel[:, 2] = -kernel[:, 2]  # altitude up → z down
-        for first, values in zip((4, 7), moving, strict=True):
-            if values is not None:
-                kernel[:, first : first + 3] = values
-                kernel[:, first + 2] = -kernel[:, first + 2]  # up → down
-        return kernel, POSITION_MODE
-
     def run(
         self,
         setpoints: ArrayLike,
@@ -322,9 +352,10 @@ class Simulation:
         failure.
         """
         n_steps = step_count(duration, self.dt)
-        kernel_setpoints, kernel_mode = self._kernel_setpoints(setpoints, mode, n_steps, thrust,
-                                                               velocity, acceleration)
-        self._advance(kernel_setpoints, kernel_mode, n_steps)
+        weight = self.vehicle.mass * self.environment.gravity
+        rows, kernel_mode = kernel_setpoints(setpoints, mode, n_steps, weight, thrust, velocity,
+                                             acceleration)
+        self._advance(rows, kernel_mode, n_steps)
 
     def leg(self, start: ArrayLike, end: ArrayLike, *, speed: float, acceleration: float,
             yaw: float = 0.0) -> np.ndarray:
@@ -438,17 +469,7 @@ class Simulation:
                 self._states[rows - 1], setpoint, mode, self._params, self._gains,
                 self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1],
             )
-        channels = {
-            "x_ref": references[:, 0],
-            "y_ref": references[:, 1],
-            "altitude_ref": -references[:, 2],
-            "roll_ref": references[:, 3],
-            "pitch_ref": references[:, 4],
-            "yaw_ref": references[:, 5],
-            **{f"u{k + 1}": inputs[:, k] for k in range(4)},
-            **{f"omega{k + 1}_cmd": rotor_commands[:, k] for k in range(4)},
-            "saturated": saturated,
-        }
+        channels = flight_channels(references, inputs, rotor_commands, saturated)
         return Flight(
             t=np.arange(rows) * self.dt,
             states=self._states[:rows, : S.RIGID_BODY_SIZE].copy(),

@@ -18,3 +18,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 def jit(function: F) -> F:
     """Compile ``function`` with quadpilot's kernel options, keeping its type for mypy."""
     return cast(F, numba.njit(cache=True, error_model="numpy")(function))
+
+
+def jit_parallel(function: F) -> F:
+    """As :func:`jit`, with ``numba.prange`` loops spread over the machine's cores."""
+    return cast(F, numba.njit(cache=True, error_model="numpy", parallel=True)(function))

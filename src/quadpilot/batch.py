@@ -1,0 +1,172 @@
+"""Many set-point flights in one compiled call (gain sweeps, step experiments, spreads of
+vehicles): each vehicle with its own parameters, gains, start and set-point."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from quadpilot.control import Controller
+from quadpilot.core import batch as kernel
+from quadpilot.core import state as S
+from quadpilot.core.control import SETPOINT_SIZE
+from quadpilot.environment import Environment
+from quadpilot.errors import FlightDiverged, InputError
+from quadpilot.flight import Flight
+from quadpilot.simulation import (
+    SetpointMode,
+    _describe_failure,
+    _divergence,
+    flight_channels,
+    kernel_setpoints,
+    kernel_state,
+    pack_params,
+    step_count,
+)
+from quadpilot.vehicle import Vehicle
+
+STATUS_NAMES = {S.STATUS_OK: "completed", S.STATUS_NON_FINITE: "diverged",
+                S.STATUS_PITCH_SINGULAR: "diverged"}
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch flew: for vehicle j, ``states[j]`` (rows, 12) at the times ``t`` (rows,),
+    and so on; ``status[j]`` is ``"completed"`` or ``"diverged"`` with ``messages[j]``."""
+
+    t: np.ndarray
+    states: np.ndarray
+    rotor_speeds: np.ndarray
+    references: np.ndarray
+    inputs: np.ndarray
+    rotor_commands: np.ndarray
+    saturated: np.ndarray
+    steps_done: np.ndarray
+    status: tuple[str, ...]
+    messages: tuple[str, ...]
+    vehicles: tuple[Vehicle, ...]
+    environments: tuple[Environment, ...]
+    dt: float
+    every: int
+
+    def __len__(self) -> int:
+        return int(self.states.shape[0])
+
+    def failure(self, index: int) -> FlightDiverged | None:
+        """The error for vehicle ``index`` if it failed numerically (with its partial log)."""
+        if self.status[index] == "completed":
+            return None
+        last = np.concatenate([self.states[index, -1], self.rotor_speeds[index, -1]])
+        code = S.STATUS_PITCH_SINGULAR if "pitch" in self.messages[index] else (
+            S.STATUS_NON_FINITE)
+        return _divergence(code, float(self.steps_done[index]) * self.dt, last,
+                           self.flight(index))
+
+    def flight(self, index: int) -> Flight:
+        """Vehicle ``index``'s recorded rows as a :class:`Flight` (up to a failure, if any)."""
+        rows = len(self.t)
+        if self.status[index] != "completed":
+            rows = int(self.steps_done[index]) // self.every  # the rows recorded before it
+            rows = max(rows, 1)
+        references = self.references[index, :rows]
+        channels = flight_channels(references, self.inputs[index, :rows],
+                                   self.rotor_commands[index, :rows],
+                                   self.saturated[index, :rows])
+        return Flight(t=self.t[:rows].copy(), states=self.states[index, :rows].copy(),
+                      rotor_speeds=self.rotor_speeds[index, :rows].copy(),
+                      vehicle=self.vehicles[index], environment=self.environments[index],
+                      dt=self.dt * self.every,
+                      status="completed" if self.status[index] == "completed" else "diverged",
+                      message=self.messages[index],
+                      channels={name: values.copy() for name, values in channels.items()})
+
+
+def _each(value: object, count: int, name: str) -> list[object]:
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) != count:
+            raise InputError(f"{name}: {len(value)} given for {count} vehicles")
+        return list(value)
+    return [value] * count
+
+
+def fly_batch(
+    vehicles: Vehicle | Sequence[Vehicle],
+    states0: ArrayLike,
+    setpoints: ArrayLike,
+    duration: float,
+    *,
+    mode: SetpointMode = "position",
+    controllers: Controller | Sequence[Controller] | None = None,
+    environments: Environment | Sequence[Environment] | None = None,
+    dt: float = 0.001,
+    ideal: bool = False,
+    record_every: int = 1,
+) -> BatchResult:
+    """Fly N vehicles, each toward its own constant set-point, in one compiled call spread over
+    the cores.
+
+    ``setpoints`` is (N, 4) rows of ``[x, y, altitude, yaw]`` in ``"position"`` mode or (N, 3)
+    rows of ``[roll, pitch, yaw]`` in ``"attitude"`` mode (thrust held at each vehicle's weight);
+    ``states0`` is (12,) for all or (N, 12); ``vehicles``, ``controllers`` and ``environments``
+    are one for all or N.  Every ``record_every`` steps and at the end the states and the
+    controller's outputs are recorded.  Vehicle j flies exactly as
+    ``fly_to`` / ``hold_attitude`` would fly it alone: the same numbers, bit for bit.
+    """
+    points = np.asarray(setpoints, dtype=np.float64)
+    if points.ndim != 2:
+        raise InputError(f"setpoints must be (N, 4) or (N, 3) rows, got shape {points.shape}")
+    count = points.shape[0]
+    if count < 1:
+        raise InputError("a batch needs at least one vehicle")
+    if not (isinstance(record_every, int) and record_every >= 1):
+        raise InputError(f"record_every must be a whole number ≥ 1, got {record_every!r}")
+    n_steps = step_count(duration, dt)
+    fleet = [v for v in _each(vehicles, count, "vehicles") if isinstance(v, Vehicle)]
+    worlds = [e if isinstance(e, Environment) else Environment()
+              for e in _each(environments, count, "environments")]
+    laws = [c if isinstance(c, Controller) else Controller.preset("paper")
+            for c in _each(controllers, count, "controllers")]
+    if len(fleet) != count:
+        raise InputError("vehicles must be Vehicle objects")
+    starts = np.asarray(states0, dtype=np.float64)
+    if starts.shape == (S.RIGID_BODY_SIZE,):
+        starts = np.tile(starts, (count, 1))
+    if starts.shape != (count, S.RIGID_BODY_SIZE):
+        raise InputError(f"states0 must be (12,) or ({count}, 12), got shape {starts.shape}")
+    kernel_mode = 0
+    rows_setpoints = np.empty((count, SETPOINT_SIZE))
+    for j in range(count):
+        weight = fleet[j].mass * worlds[j].gravity
+        row, kernel_mode = kernel_setpoints(points[j], mode, 1, weight)
+        rows_setpoints[j] = row[0]
+    states_16 = np.array([kernel_state(fleet[j], worlds[j], starts[j]) for j in range(count)])
+    params = np.array([pack_params(fleet[j], worlds[j]) for j in range(count)])
+    try:
+        gains = np.array([laws[j].pack(dt, ideal) for j in range(count)])
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    rows = math.ceil(n_steps / record_every) + 1
+    states = np.empty((count, rows, S.SIZE))
+    references = np.empty((count, rows, 6))
+    inputs = np.empty((count, rows, 4))
+    rotor_commands = np.empty((count, rows, 4))
+    saturated = np.empty((count, rows))
+    result = np.zeros((count, 2), dtype=np.int64)
+    kernel.fly_batch(states_16, rows_setpoints, kernel_mode, dt, params, gains, n_steps,
+                     record_every, states, references, inputs, rotor_commands, saturated, result)
+    t = np.minimum(np.arange(rows) * record_every, n_steps) * dt
+    status = tuple(STATUS_NAMES[int(code)] for code in result[:, 1])
+    messages = tuple(
+        "" if result[j, 1] == S.STATUS_OK else _describe_failure(
+            int(result[j, 1]), int(result[j, 0]) * dt, states[j, -1])
+        for j in range(count))
+    return BatchResult(t=t, states=states[:, :, : S.RIGID_BODY_SIZE],
+                       rotor_speeds=states[:, :, S.ROTOR :], references=references,
+                       inputs=inputs, rotor_commands=rotor_commands, saturated=saturated,
+                       steps_done=result[:, 0].copy(), status=status, messages=messages,
+                       vehicles=tuple(fleet), environments=tuple(worlds), dt=dt,
+                       every=record_every)

@@ -1,0 +1,92 @@
+"""The batched kernel: many vehicles in one call, each flying exactly as it would alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadpilot as qp
+from quadpilot.batch import fly_batch
+from quadpilot.experiments import step_experiment, step_grid
+
+HOVER = np.array([0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+
+
+def test_each_vehicle_flies_bit_for_bit_as_alone() -> None:
+    vehicles = [qp.Vehicle.preset("luukkonen2011"),
+                qp.Vehicle.preset("luukkonen2011", mass=0.52, motor_time_constant=0.02),
+                qp.Vehicle.preset("crazyflie2")]
+    controllers = [qp.Controller.preset("paper"),
+                   qp.Controller.preset("paper", {"position": {"kp": 0.7, "kd": 1.4}}),
+                   qp.Controller.preset("paper", {"outer_loop_rate": 100.0})]
+    environments = [qp.Environment(), qp.Environment(atmosphere="none"),
+                    qp.Environment(origin_elevation=1500.0)]
+    setpoints = np.array([[1.0, 0.0, 10.0, 0.0], [0.0, 2.0, 11.0, 0.5], [0.5, -0.5, 9.0, -1.0]])
+    starts = np.tile(HOVER, (3, 1))
+    starts[2, 9] = 0.05
+    batch = fly_batch(vehicles, starts, setpoints, 3.0, controllers=controllers,
+                      environments=environments)
+    for j in range(3):
+        alone = qp.fly_to(vehicles[j], starts[j], setpoints[j], 3.0, controller=controllers[j],
+                          environment=environments[j])
+        together = batch.flight(j)
+        np.testing.assert_array_equal(together.states, alone.states)
+        np.testing.assert_array_equal(together.rotor_speeds, alone.rotor_speeds)
+        for name in alone.channels:
+            np.testing.assert_array_equal(together.column(name), alone.column(name))
+
+
+@pytest.mark.parametrize("ideal", [False, True])
+def test_attitude_batches_match_hold_attitude(ideal: bool) -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    attitudes = np.array([[0.1, 0.0, 0.0], [0.0, -0.2, 0.0], [0.0, 0.0, 1.0]])
+    batch = fly_batch(vehicle, HOVER, attitudes, 1.0, mode="attitude", ideal=ideal)
+    for j in range(3):
+        alone = qp.hold_attitude(vehicle, HOVER, attitudes[j], 1.0, ideal=ideal)
+        np.testing.assert_array_equal(batch.flight(j).states, alone.states)
+
+
+def test_recording_every_k_steps_keeps_those_rows_and_the_end() -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    full = fly_batch(vehicle, HOVER, [[1.0, 0.0, 10.0, 0.0]], 1.003)
+    sparse = fly_batch(vehicle, HOVER, [[1.0, 0.0, 10.0, 0.0]], 1.003, record_every=10)
+    assert sparse.states.shape[1] == 102  # rows 0, 10, ..., 1000 and the final step 1003
+    np.testing.assert_array_equal(sparse.states[0, :-1], full.states[0, :-3:10])
+    np.testing.assert_array_equal(sparse.states[0, -1], full.states[0, -1])
+    assert sparse.t[-1] == pytest.approx(1.003) and sparse.t[1] == pytest.approx(0.01)
+
+
+def test_one_failing_vehicle_leaves_the_others_alone() -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011", rotor_speed_max=None)
+    wild = qp.Controller.preset("paper", {"attitude": {"pitch": {"kp": 60.0, "kd": 0.0}},
+                                          "position": {"max_tilt": 1.3}})
+    batch = fly_batch(vehicle, HOVER, [[5.0, 0.0, 10.0, 0.0]] * 2, 10.0,
+                      controllers=[qp.Controller.preset("paper"), wild], ideal=True)
+    assert batch.status == ("completed", "diverged")
+    assert "flight diverged at t = " in batch.messages[1]
+    failure = batch.failure(1)
+    assert failure is not None and len(failure.flight) < len(batch.t)
+    assert np.all(np.isfinite(failure.flight.states))
+    assert batch.failure(0) is None
+    assert abs(batch.flight(0).states[-1, 0] - 5.0) < 0.01
+
+
+def test_a_gain_grid_equals_single_step_experiments() -> None:
+    controllers = [qp.Controller.preset("paper", {"position": {"kp": kp}})
+                   for kp in (0.4, 0.586, 0.8)]
+    grid = step_grid("x", controllers)
+    for controller, result in zip(controllers, grid, strict=True):
+        alone = step_experiment("x", controller=controller)
+        assert result.info == alone.info
+    settling = [result.info.settling_time for result in grid]
+    assert settling[1] < settling[0]  # the designed gain settles faster than a softer one
+
+
+def test_bad_batches_are_refused() -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    with pytest.raises(qp.InputError, match="2 given for 3 vehicles"):
+        fly_batch([vehicle, vehicle], HOVER, np.zeros((3, 4)), 1.0)
+    with pytest.raises(qp.InputError, match="states0 must be"):
+        fly_batch(vehicle, np.zeros((2, 12)), np.zeros((3, 4)), 1.0)
+    with pytest.raises(qp.InputError, match="record_every"):
+        fly_batch(vehicle, HOVER, np.zeros((3, 4)), 1.0, record_every=0)
