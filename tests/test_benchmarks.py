@@ -15,5 +15,6 @@ def test_speed_benchmark_runs_and_reports_every_figure() -> None:
     assert result.returncode == 0, result.stderr
     for line in ("first call, empty cache", "cache warm", "atmosphere=coesa76",
                  "atmosphere=none", "solve_ivp", "faster", "paper-square mission",
-                 "`quadpilot fly` from the shell", "square-with-hurdles", "per replan", "batched set-point flights"):
+                 "`quadpilot fly` from the shell", "square-with-hurdles", "per replan",
+                 "batched set-point flights"):
         assert line in result.stdout
