@@ -338,6 +338,61 @@ def reproduce(
     console.print(f"wrote {out}/ " + ", ".join(path.name for path in written), highlight=False)
 
 
+@app.command(help=(
+    "Fly many runs of a scenario with fields drawn at random or on a grid (see the README) and "
+    "write results.csv (one row a run, appended as runs finish), results.parquet when pyarrow "
+    "is installed, and report.md with its figures. Interrupted, the finished runs are kept: "
+    "the same command again runs only what is missing. Runs go to local worker processes, or "
+    "to Dask with --scheduler ADDRESS or --dask (a local cluster; needs quadpilot[dask])."
+))
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(help="The sweep YAML file.")],
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder [default: quadpilot-out/sweep-<file>].")
+    ] = None,
+    workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 1,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Address of a Dask scheduler to run on.")
+    ] = None,
+    dask: Annotated[bool, typer.Option(help="Run on a local Dask cluster of --workers.")] = False,
+    force: Annotated[
+        bool, typer.Option(help="Discard earlier results in the folder and start over.")
+    ] = False,
+) -> None:
+    """The ``sweep`` command (help above)."""
+    import time as clock
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from quadpilot.sweep import SweepProgress, run_sweep, sweep_rate
+
+    folder = out if out is not None else Path("quadpilot-out") / f"sweep-{sweep_file.stem}"
+    started = clock.perf_counter()
+    counts = SweepProgress(total=0)
+    with _bad_input_is_one_line(str(sweep_file)), Progress(
+        TextColumn("[bold]sweep"), BarColumn(),
+        TextColumn("{task.completed}/{task.total} runs, {task.fields[failed]} failed, "
+                   "{task.fields[rate]:.2f} runs/s"),
+        TimeElapsedColumn(), console=console, transient=True,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task("sweep", total=None, failed=0, rate=0.0)
+
+        def report(state: SweepProgress) -> None:
+            counts.total, counts.done, counts.failed = state.total, state.done, state.failed
+            bar.update(task, total=state.total, completed=state.done, failed=state.failed,
+                       rate=sweep_rate(started, state))
+
+        try:
+            results = run_sweep(sweep_file, folder, workers=workers, scheduler=scheduler,
+                                dask=dask, force=force, progress=report)
+        except KeyboardInterrupt:
+            _fail(f"interrupted: {counts.done} runs are kept in {folder}/results.csv; the same "
+                  "command resumes", 130)
+    console.print(f"wrote {results} ({counts.done} new runs, {counts.failed} did not succeed); "
+                  f"see {folder}/report.md", highlight=False)
+
+
 @app.command(help="List the built-in scenarios.")
 def scenarios() -> None:
     """The ``scenarios`` command."""

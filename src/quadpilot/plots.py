@@ -277,3 +277,24 @@ def mission_figures(flight: Flight, folder: Path) -> list[Path]:
     if flight.mission is not None and flight.mission.scenario.hurdles:
         paths.append(plot_avoidance(flight, folder / "avoidance.png"))
     return paths
+
+
+def sweep_figures(rows: list[dict[str, str]], folder: Path) -> list[str]:
+    """Histograms of a sweep's clearance and tracking error, written into ``folder``."""
+    plt = _pyplot()
+    written = []
+    for column, label in (("min_clearance_m", "minimum clearance to a hurdle [m]"),
+                          ("rms_cross_track_m", "RMS cross-track error [m]")):
+        values = [float(row[column]) for row in rows if row.get(column) not in (None, "")]
+        if not values:
+            continue
+        figure, axes = plt.subplots(figsize=(6, 4))
+        axes.hist(values, bins=min(30, max(5, len(values) // 5)), color="tab:blue")
+        axes.set_xlabel(label)
+        axes.set_ylabel("runs")
+        axes.grid(alpha=0.3)
+        figure.tight_layout()
+        name = f"{column}.png"
+        save_figure(figure, folder / name)
+        written.append(name)
+    return written
