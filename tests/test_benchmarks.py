@@ -18,3 +18,10 @@ def test_speed_benchmark_runs_and_reports_every_figure() -> None:
                  "`quadpilot fly` from the shell", "square-with-hurdles", "per replan",
                  "batched set-point flights"):
         assert line in result.stdout
+
+
+def test_sweep_benchmark_runs() -> None:
+    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_sweep.py"), "--runs", "2"],
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "1 worker" in result.stdout and "scaling 1 → 2" in result.stdout
