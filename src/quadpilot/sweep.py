@@ -22,7 +22,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import numpy as np
 import pydantic
@@ -116,7 +116,8 @@ SUMMARY_FIELDS = (
     "min_clearance_m", "detections", "inserted_waypoints", "reference_length_m", "path_ratio",
     "wall_time_s",
 )
-Status = Literal["completed", "time_limit", "no_route", "diverged", "invalid", "error"]
+# A row's status: a flight's ("completed", "time_limit", "no_route", "diverged"), or "invalid"
+# for a draw no scenario accepts, or "error" for anything else that went wrong in the run.
 
 
 def _set_path(data: Any, path: str, value: Any) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core._jit import jit
-from quadpilot.core.dynamics import density_ratio, ned_velocity
+from quadpilot.core.dynamics import attitude_trigonometry, density_ratio, ned_velocity
 from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
 
 # Set-point layouts, one row of SETPOINT_SIZE numbers per step.
@@ -72,12 +72,7 @@ def position_loop(
     limited to what the rotors can give (``thrust_coefficient`` is b at the current air
     density).
     """
-    sin_roll = math.sin(state[9])
-    cos_roll = math.cos(state[9])
-    sin_pitch = math.sin(state[10])
-    cos_pitch = math.cos(state[10])
-    sin_yaw = math.sin(state[11])
-    cos_yaw = math.cos(state[11])
+    sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw = attitude_trigonometry(state)
     north, east, down = ned_velocity(sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw,
                                      state[3], state[4], state[5])
 

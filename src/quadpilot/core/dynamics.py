@@ -16,6 +16,13 @@ from quadpilot.core.mixer import inputs_from_squared_speeds
 
 
 @jit
+def attitude_trigonometry(state: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """(sin φ, cos φ, sin θ, cos θ, sin ψ, cos ψ) of the state's Euler angles."""
+    return (math.sin(state[9]), math.cos(state[9]), math.sin(state[10]), math.cos(state[10]),
+            math.sin(state[11]), math.cos(state[11]))
+
+
+@jit
 def ned_velocity(
     sin_roll: float, cos_roll: float, sin_pitch: float, cos_pitch: float, sin_yaw: float,
     cos_yaw: float, u: float, v: float, w: float,
@@ -53,12 +60,7 @@ def rigid_body_derivatives(
     p = state[6]
     q = state[7]
     r = state[8]
-    sin_roll = math.sin(state[9])
-    cos_roll = math.cos(state[9])
-    sin_pitch = math.sin(state[10])
-    cos_pitch = math.cos(state[10])
-    sin_yaw = math.sin(state[11])
-    cos_yaw = math.cos(state[11])
+    sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw = attitude_trigonometry(state)
 
     # eq. 3: ṗ = R·[u v w]ᵀ
     out[0], out[1], out[2] = ned_velocity(sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw,
