@@ -239,3 +239,29 @@ def test_random_convex_hurdles_are_never_entered(layout: list[list[tuple[float, 
 
 def test_route_length() -> None:
     assert route_length([(0, 0), (3, 4), (3, 10)]) == pytest.approx(11.0)
+
+
+def test_no_way_to_the_first_waypoint_hovers_at_the_start() -> None:
+    class Nowhere:
+        def plan(self, *args: object) -> None:
+            return None
+
+        def monitor(self, *args: object) -> None:
+            return None
+
+        def reached(self, waypoint: int) -> None:
+            return None
+
+    start = (0.0, 0.0, 5.0)
+    state0 = np.array([0, 0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+    simulation = qp.Simulation(qp.Vehicle.preset("luukkonen2011"), state0)
+    guidance = qp.load_scenario("paper-square").guidance
+    follower = WaypointFollower(simulation, [start, (5.0, 0.0, 5.0)], guidance, tick=20,
+                                avoider=Nowhere())
+    steps = 0
+    while (decision := follower.decide(simulation.time, start)) is not None:
+        simulation.run_leg(decision.leg, decision.since_start, decision.steps)
+        steps += decision.steps
+    assert follower.failure is not None and follower.reached == []
+    assert steps == round(guidance.final_hover / simulation.dt)
+    assert np.abs(simulation.state[:3] - state0[:3]).max() < 1e-9

@@ -198,6 +198,8 @@ class WaypointFollower:
         self._plan_to_target(self.route[0], 0.0)
         if self._queue:
             self._start_leg(self.route[0], self._queue.pop(0), 0.0)
+        else:  # no way to the first waypoint: hover where the flight starts
+            self._start_leg(self.route[0], self.route[0], 0.0)
 
     @property
     def target(self) -> Point3:
