@@ -130,9 +130,9 @@ def distance_to_polyline(points: np.ndarray, vertices: np.ndarray) -> np.ndarray
     return best
 
 
-def hurdle_clearance(flight: Flight) -> tuple[np.ndarray, int]:
+def hurdle_clearance(flight: Flight) -> np.ndarray:
     """Per sample, the smallest horizontal distance (m) from the vehicle to any hurdle it is not
-    above (negative inside one), and which hurdle that is; +inf with no hurdle around."""
+    above (negative inside one); +inf with no hurdle around."""
     import shapely
 
     assert flight.mission is not None
@@ -140,19 +140,16 @@ def hurdle_clearance(flight: Flight) -> tuple[np.ndarray, int]:
     x = flight.states[:, 0]
     y = flight.states[:, 1]
     clearance = np.full(len(flight), np.inf)
-    nearest = np.full(len(flight), -1)
     altitude = flight.altitude
-    for index, hurdle in enumerate(hurdles):
+    for hurdle in hurdles:
         polygon = hurdle.polygon()
         distance = shapely.distance(polygon.exterior, shapely.points(x, y))
         inside = shapely.contains_xy(polygon, x, y)
         signed = np.where(inside, -distance, distance)
         if hurdle.height is not None:
             signed = np.where(altitude < hurdle.height, signed, np.inf)
-        closer = signed < clearance
-        clearance = np.where(closer, signed, clearance)
-        nearest = np.where(closer, index, nearest)
-    return clearance, nearest  # type: ignore[return-value]
+        clearance = np.minimum(clearance, signed)
+    return clearance
 
 
 def mission_summary(flight: Flight) -> dict[str, Any]:
@@ -210,7 +207,7 @@ def mission_summary(flight: Flight) -> dict[str, Any]:
         flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
         summary["path_ratio"] = flown / mission.reference_length_m
     if scenario.hurdles:
-        clearance, _ = hurdle_clearance(flight)
+        clearance = hurdle_clearance(flight)
         finite_clearance = clearance[np.isfinite(clearance)]
         if finite_clearance.size:
             summary["min_clearance_m"] = float(finite_clearance.min())

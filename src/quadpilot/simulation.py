@@ -391,13 +391,12 @@ class Simulation:
                                         leg[T.LEG_ACCELERATION]))
 
     @staticmethod
-    def leg_reference(leg: np.ndarray, since_start: float) -> tuple[np.ndarray, np.ndarray]:
-        """Where the set-point of ``leg`` is ``since_start`` s after it started, and its velocity:
-        ``[x, y, altitude]`` (m) and ``[north, east, up]`` (m/s)."""
+    def leg_reference(leg: np.ndarray, since_start: float) -> np.ndarray:
+        """Where the set-point of ``leg`` is ``since_start`` s after it started:
+        ``[x, y, altitude]`` (m)."""
         values = np.zeros(SETPOINT_SIZE)
         T.leg_setpoint(leg, since_start, values)
-        up = np.array([1.0, 1.0, -1.0])
-        return values[0:3] * up, values[4:7] * up
+        return np.asarray(values[0:3] * np.array([1.0, 1.0, -1.0]))
 
     @staticmethod
     def stop(leg: np.ndarray, since_start: float, acceleration: float) -> np.ndarray:
@@ -429,25 +428,24 @@ class Simulation:
         row[T.LEG_TIME] = since_start
         self._advance(row.reshape(1, SETPOINT_SIZE), LEG_MODE, steps)
 
-    def _advance(self, kernel_setpoints: np.ndarray, kernel_mode: int, n_steps: int) -> None:
+    def _advance(self, rows: np.ndarray, kernel_mode: int, n_steps: int) -> None:
         if self._failure is not None:
             raise InputError(f"the simulation has stopped: {self._failure}")
         first = self._rows - 1
         self._grow(first + n_steps + 1)
         last = first + n_steps + 1
         done, status = fly_closed_loop(
-            self._states[first].copy(), kernel_setpoints, kernel_mode, self.dt, self._params,
+            self._states[first].copy(), rows, kernel_mode, self.dt, self._params,
             self._gains, self._memory, self._states[first:last], self._references[first:last],
             self._inputs[first:last], self._rotor_commands[first:last],
             self._saturated[first:last],
         )
         if kernel_mode == LEG_MODE:  # the final row's set-point: the leg where this block ended
             final = np.zeros(SETPOINT_SIZE)
-            T.leg_setpoint(kernel_setpoints[0], kernel_setpoints[0, T.LEG_TIME] + n_steps * self.dt,
-                           final)
+            T.leg_setpoint(rows[0], rows[0, T.LEG_TIME] + n_steps * self.dt, final)
             self._last = (final, POSITION_MODE)
         else:
-            self._last = (kernel_setpoints[-1].copy(), kernel_mode)
+            self._last = (rows[-1].copy(), kernel_mode)
         if status == S.STATUS_OK:
             self._rows = last
             return

@@ -248,7 +248,7 @@ class WaypointFollower:
                 self._stopping = points
                 self._leg = self.simulation.stop(self._leg, now - self._leg_started,
                                                  self.guidance.acceleration)
-                stop_point, _ = self.simulation.leg_reference(self._leg, math.inf)
+                stop_point = self.simulation.leg_reference(self._leg, math.inf)
                 self._leg_end = (float(stop_point[0]), float(stop_point[1]), float(stop_point[2]))
                 self._leg_started = now
                 self._arrival = now + self.simulation.leg_duration(self._leg)
