@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import quadpilot as qp
+import quadpilot.batch
 from quadpilot.batch import fly_batch
+from quadpilot.core import state as S
 from quadpilot.experiments import step_experiment, step_grid
 
 HOVER = np.array([0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
@@ -90,3 +92,51 @@ def test_bad_batches_are_refused() -> None:
         fly_batch(vehicle, np.zeros((2, 12)), np.zeros((3, 4)), 1.0)
     with pytest.raises(qp.InputError, match="record_every"):
         fly_batch(vehicle, HOVER, np.zeros((3, 4)), 1.0, record_every=0)
+
+
+def _failing_batch(record_every: int) -> tuple[qp.batch.BatchResult, list[qp.Controller]]:
+    """Vehicle 0 flies well, 1 pitches over (pitch singularity), 2 overflows (non-finite: its
+    roll gain drives the body rate past the largest float within a few steps)."""
+    vehicle = qp.Vehicle.preset("luukkonen2011", rotor_speed_max=None)
+    tame = qp.Controller.preset("paper")
+    wild = qp.Controller.preset("paper", {"attitude": {"pitch": {"kp": 60.0, "kd": 0.0}},
+                                          "position": {"max_tilt": 1.3}})
+    overflow = qp.Controller.preset("paper", {"attitude": {"roll": {"kp": 1e300, "kd": 0.0}}})
+    controllers = [tame, wild, overflow]
+    targets = [[5.0, 0.0, 10.0, 0.0], [5.0, 0.0, 10.0, 0.0], [0.0, 5.0, 10.0, 0.0]]
+    batch = fly_batch(vehicle, HOVER, targets, 10.0, controllers=controllers, ideal=True,
+                      record_every=record_every)
+    return batch, controllers
+
+
+def test_failures_are_named_by_their_status_code_not_the_message() -> None:
+    batch, _ = _failing_batch(1)
+    assert batch.status == ("completed", "diverged", "diverged")
+    assert list(batch.codes) == [S.STATUS_OK, S.STATUS_PITCH_SINGULAR, S.STATUS_NON_FINITE]
+    assert "pitch reached" in batch.messages[1]
+    assert "the state became non-finite" in batch.messages[2]
+    for j in (1, 2):
+        failure = batch.failure(j)
+        assert failure is not None
+        assert str(failure) == batch.messages[j]  # the same reason, not "pitch singularity"
+        assert failure.flight.message == batch.messages[j]
+
+
+@pytest.mark.parametrize("every", [1, 7, 10])
+def test_a_failed_flight_keeps_every_row_recorded_before_the_failure(every: int) -> None:
+    batch, controllers = _failing_batch(every)
+    vehicle = qp.Vehicle.preset("luukkonen2011", rotor_speed_max=None)
+    targets = [[5.0, 0.0, 10.0, 0.0], [0.0, 5.0, 10.0, 0.0]]
+    for j, target in zip((1, 2), targets, strict=True):
+        with pytest.raises(qp.FlightDiverged) as alone:
+            qp.fly_to(vehicle, HOVER, target, 10.0, controller=controllers[j], ideal=True)
+        good = len(alone.value.flight)  # steps 0 .. done - 1 of the single flight
+        assert good == batch.steps_done[j]
+        together = batch.flight(j)
+        assert len(together) == len(range(0, good, every))
+        np.testing.assert_array_equal(together.states, alone.value.flight.states[::every])
+        np.testing.assert_array_equal(together.t, alone.value.flight.t[::every])
+        failure = batch.failure(j)
+        assert failure is not None
+        np.testing.assert_array_equal(failure.flight.states[-1],
+                                      alone.value.flight.states[::every][-1])

@@ -15,12 +15,10 @@ from quadpilot.core import batch as kernel
 from quadpilot.core import state as S
 from quadpilot.core.control import SETPOINT_SIZE
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError
+from quadpilot.errors import FlightDiverged, InputError, describe_failure, flight_diverged
 from quadpilot.flight import Flight
 from quadpilot.simulation import (
     SetpointMode,
-    _describe_failure,
-    _divergence,
     flight_channels,
     kernel_setpoints,
     kernel_state,
@@ -36,7 +34,9 @@ STATUS_NAMES = {S.STATUS_OK: "completed", S.STATUS_NON_FINITE: "diverged",
 @dataclass(frozen=True)
 class BatchResult:
     """What a batch flew: for vehicle j, ``states[j]`` (rows, 12) at the times ``t`` (rows,),
-    and so on; ``status[j]`` is ``"completed"`` or ``"diverged"`` with ``messages[j]``."""
+    and so on; ``status[j]`` is ``"completed"`` or ``"diverged"`` with ``messages[j]``, and
+    ``codes[j]`` the kernel's status code (``STATUS_*`` of :mod:`quadpilot.core.state`) that says
+    why."""
 
     t: np.ndarray
     states: np.ndarray
@@ -46,6 +46,7 @@ class BatchResult:
     rotor_commands: np.ndarray
     saturated: np.ndarray
     steps_done: np.ndarray
+    codes: np.ndarray
     status: tuple[str, ...]
     messages: tuple[str, ...]
     vehicles: tuple[Vehicle, ...]
@@ -61,17 +62,15 @@ class BatchResult:
         if self.status[index] == "completed":
             return None
         last = np.concatenate([self.states[index, -1], self.rotor_speeds[index, -1]])
-        code = S.STATUS_PITCH_SINGULAR if "pitch" in self.messages[index] else (
-            S.STATUS_NON_FINITE)
-        return _divergence(code, float(self.steps_done[index]) * self.dt, last,
-                           self.flight(index))
+        return flight_diverged(int(self.codes[index]), float(self.steps_done[index]) * self.dt,
+                               last, self.flight(index))
 
     def flight(self, index: int) -> Flight:
         """Vehicle ``index``'s recorded rows as a :class:`Flight` (up to a failure, if any)."""
         rows = len(self.t)
         if self.status[index] != "completed":
-            rows = int(self.steps_done[index]) // self.every  # the rows recorded before it
-            rows = max(rows, 1)
+            # steps 0, every, 2·every, ... before the failing one were recorded
+            rows = max(-(-int(self.steps_done[index]) // self.every), 1)
         references = self.references[index, :rows]
         channels = flight_channels(references, self.inputs[index, :rows],
                                    self.rotor_commands[index, :rows],
@@ -161,12 +160,13 @@ def fly_batch(
     t = np.minimum(np.arange(rows) * record_every, n_steps) * dt
     status = tuple(STATUS_NAMES[int(code)] for code in result[:, 1])
     messages = tuple(
-        "" if result[j, 1] == S.STATUS_OK else _describe_failure(
+        "" if result[j, 1] == S.STATUS_OK else describe_failure(
             int(result[j, 1]), int(result[j, 0]) * dt, states[j, -1])
         for j in range(count))
     return BatchResult(t=t, states=states[:, :, : S.RIGID_BODY_SIZE],
                        rotor_speeds=states[:, :, S.ROTOR :], references=references,
                        inputs=inputs, rotor_commands=rotor_commands, saturated=saturated,
-                       steps_done=result[:, 0].copy(), status=status, messages=messages,
+                       steps_done=result[:, 0].copy(), codes=result[:, 1].copy(),
+                       status=status, messages=messages,
                        vehicles=tuple(fleet), environments=tuple(worlds), dt=dt,
                        every=record_every)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Literal
 
@@ -17,7 +16,7 @@ from quadpilot.core import trajectory as T
 from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
 from quadpilot.core.loop import fly_closed_loop, fly_open_loop
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError
+from quadpilot.errors import FlightDiverged, InputError, flight_diverged
 from quadpilot.flight import Flight
 from quadpilot.vehicle import Vehicle
 
@@ -91,30 +90,6 @@ def _rotor_schedule(rotor_speeds: ArrayLike, n_steps: int) -> np.ndarray:
     return np.ascontiguousarray(speeds)
 
 
-def _describe_failure(status: int, time: float, state: np.ndarray) -> str:
-    values = ", ".join(f"{name}={value:.6g}" for name, value in zip(S.RIGID_BODY_NAMES, state,
-                                                                     strict=False))
-    rotors = ", ".join(f"omega{i + 1}={state[S.ROTOR + i]:.6g}" for i in range(4))
-    if status == S.STATUS_NON_FINITE:
-        reason = "the state became non-finite"
-    else:
-        reason = (f"pitch reached {math.degrees(state[S.PITCH]):.3f}°, within "
-                  f"{math.degrees(S.PITCH_MARGIN):.2f}° of the Euler-angle singularity at ±90°")
-    return f"flight diverged at t = {time:.6g} s: {reason} [{values}, {rotors}]"
-
-
-def _divergence(status: int, time: float, state: np.ndarray, flight: Flight) -> FlightDiverged:
-    """The error for a flight that stopped at ``time``; ``flight`` is the log up to it."""
-    message = _describe_failure(status, time, state)
-    names = [*S.RIGID_BODY_NAMES, "omega1", "omega2", "omega3", "omega4"]
-    return FlightDiverged(
-        message,
-        dataclasses.replace(flight, status="diverged", message=message),
-        time,
-        dict(zip(names, (float(value) for value in state), strict=True)),
-    )
-
-
 def open_loop(
     vehicle: Vehicle,
     state0: ArrayLike,
@@ -159,7 +134,7 @@ def open_loop(
         dt=dt,
     )
     if status != S.STATUS_OK:
-        raise _divergence(status, done * dt, states[done], flight)
+        raise flight_diverged(status, done * dt, states[done], flight)
     return flight
 
 
@@ -450,7 +425,7 @@ class Simulation:
             self._rows = last
             return
         self._rows = first + done  # the good rows; row first + done holds the offending state
-        self._failure = _divergence(status, (first + done) * self.dt,
+        self._failure = flight_diverged(status, (first + done) * self.dt,
                                     self._states[first + done], self._log(complete=False))
         raise self._failure
 

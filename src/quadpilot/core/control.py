@@ -24,9 +24,6 @@ ATTITUDE_MODE = 1  # [roll, pitch, yaw, u1, unused...]: the inner loop alone, th
 LEG_MODE = 2  # one row describing a straight leg (quadpilot.core.trajectory), evaluated each step
 SETPOINT_SIZE = 13  # wide enough for every layout
 
-# Columns of the reference log.
-REFERENCE_COLUMNS = ("x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref")
-
 
 @jit
 def wrap_angle(angle: float) -> float:

@@ -21,13 +21,12 @@ LEG_LENGTH = 7  # m
 LEG_SPEED = 8  # cruise speed, m/s
 LEG_ACCELERATION = 9  # m/s², for speeding up and slowing down
 LEG_TIME = 10  # time since the leg started, at the first step of the block, s
-LEG_KIND = 11  # KIND_TRAVEL or KIND_STOP
+LEG_KIND = 11  # 0 for a travel, KIND_STOP for a stop
 LEG_SIZE = 12
 
 # A leg is either a travel from rest to rest over LEG_LENGTH, or a stop: from speed LEG_SPEED and
 # acceleration LEG_ACCELERATION (along LEG_DIRECTION, at LEG_START) to rest in LEG_LENGTH seconds,
 # on a cubic velocity profile.  A stop lets guidance halt a moving set-point smoothly anywhere.
-KIND_TRAVEL = 0.0
 KIND_STOP = 1.0
 
 
