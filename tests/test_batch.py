@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 import quadpilot as qp
-import quadpilot.batch
-from quadpilot.batch import fly_batch
+from quadpilot.batch import BatchResult, fly_batch
 from quadpilot.core import state as S
 from quadpilot.experiments import step_experiment, step_grid
 
@@ -94,7 +93,7 @@ def test_bad_batches_are_refused() -> None:
         fly_batch(vehicle, HOVER, np.zeros((3, 4)), 1.0, record_every=0)
 
 
-def _failing_batch(record_every: int) -> tuple[qp.batch.BatchResult, list[qp.Controller]]:
+def _failing_batch(record_every: int) -> tuple[BatchResult, list[qp.Controller]]:
     """Vehicle 0 flies well, 1 pitches over (pitch singularity), 2 overflows (non-finite: its
     roll gain drives the body rate past the largest float within a few steps)."""
     vehicle = qp.Vehicle.preset("luukkonen2011", rotor_speed_max=None)

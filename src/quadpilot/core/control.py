@@ -52,9 +52,10 @@ def attitude_torques(
 def position_loop(
     state: np.ndarray, setpoint: np.ndarray, params: np.ndarray, gains: np.ndarray,
     thrust_coefficient: float,
-) -> tuple[float, float, float, float, float]:
-    """Outer loop: desired roll and pitch (rad), total thrust u1 (N) and the desired roll and
-    pitch rates fed forward to the inner loop (rad/s), from the position errors.
+) -> tuple[float, float, float, float, float, bool]:
+    """Outer loop: desired roll and pitch (rad), total thrust u1 (N), the desired roll and
+    pitch rates fed forward to the inner loop (rad/s), and whether u1 had to be limited, from the
+    position errors.
 
     The horizontal PD asks for an acceleration
     ``a = a_ff + kp·(ref − position) + kd·(v_ff − velocity)``: the derivative acts on the measured
@@ -67,7 +68,8 @@ def position_loop(
     derivative kick).  The altitude PD asks for a vertical acceleration; u1 adds gravity
     feed-forward, divides by cos φ cos θ so that the vertical component is what was asked, and is
     limited to what the rotors can give (``thrust_coefficient`` is b at the current air
-    density).
+    density); the flag says it was, since the mixer then sees a thrust it can give and would not
+    know that the vehicle falls short of what the controller asked.
     """
     sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw = attitude_trigonometry(state)
     north, east, down = ned_velocity(sin_roll, cos_roll, sin_pitch, cos_pitch, sin_yaw, cos_yaw,
@@ -119,8 +121,9 @@ def position_loop(
     if gains[G.IDEAL] != 0.0:
         lowest = 0.0
         highest = math.inf
+    limited = thrust < lowest or thrust > highest
     thrust = min(max(thrust, lowest), highest)
-    return roll_des, pitch_des, thrust, roll_rate, pitch_rate
+    return roll_des, pitch_des, thrust, roll_rate, pitch_rate, limited
 
 
 @jit
@@ -134,7 +137,10 @@ def control(
     memory: np.ndarray, references: np.ndarray, inputs: np.ndarray, rotor_command: np.ndarray,
 ) -> bool:
     """Run the controller once for ``state``: fills the references, the inputs u1..u4 and the
-    rotor command, advances the outer loop's memory, and returns whether the mixer saturated."""
+    rotor command, advances the outer loop's memory, and returns whether the vehicle could not
+    give what the controller asked: the mixer saturated, or the outer loop's thrust (held since
+    its last update) was limited to what the rotors can give.  With ``gains[IDEAL]`` there are
+    no rotors and no limits, and nothing saturates."""
     ratio = density_ratio(params, state[2])
     thrust_coefficient = params[P.THRUST_COEFFICIENT] * ratio
     arm = params[P.ARM_LENGTH]
@@ -149,15 +155,17 @@ def control(
         thrust = setpoint[3]
         roll_rate_ref = 0.0
         pitch_rate_ref = 0.0
+        thrust_limited = False
     else:
         references[0] = setpoint[0]
         references[1] = setpoint[1]
         references[2] = setpoint[2]
         yaw_ref = setpoint[3]
         if memory[G.MEMORY_COUNTDOWN] <= 0.0:
-            roll_des, pitch_des, thrust_des, roll_rate, pitch_rate = position_loop(
+            roll_des, pitch_des, thrust_des, roll_rate, pitch_rate, limited = position_loop(
                 state, setpoint, params, gains, thrust_coefficient
             )
+            memory[G.MEMORY_THRUST_LIMITED] = 1.0 if limited else 0.0
             memory[G.MEMORY_ROLL] = roll_des
             memory[G.MEMORY_PITCH] = pitch_des
             memory[G.MEMORY_THRUST] = thrust_des
@@ -170,6 +178,7 @@ def control(
         thrust = memory[G.MEMORY_THRUST]
         roll_rate_ref = memory[G.MEMORY_ROLL_RATE]
         pitch_rate_ref = memory[G.MEMORY_PITCH_RATE]
+        thrust_limited = memory[G.MEMORY_THRUST_LIMITED] != 0.0
     references[3] = roll_ref
     references[4] = pitch_ref
     references[5] = yaw_ref
@@ -188,6 +197,7 @@ def control(
         rotor_command[2] = _signed_sqrt(s3)
         rotor_command[3] = _signed_sqrt(s4)
         return False
-    return saturating_rotor_speeds(thrust, u2, u3, u4, thrust_coefficient, arm, drag,
-                                   params[P.ROTOR_SPEED_MIN], params[P.ROTOR_SPEED_MAX],
-                                   rotor_command)
+    mixer_saturated = saturating_rotor_speeds(thrust, u2, u3, u4, thrust_coefficient, arm, drag,
+                                              params[P.ROTOR_SPEED_MIN],
+                                              params[P.ROTOR_SPEED_MAX], rotor_command)
+    return mixer_saturated or thrust_limited

@@ -26,4 +26,5 @@ MEMORY_THRUST = 2  # commanded u1, N
 MEMORY_COUNTDOWN = 3  # steps until the next outer-loop update
 MEMORY_ROLL_RATE = 4  # desired roll rate fed forward, rad/s
 MEMORY_PITCH_RATE = 5  # desired pitch rate fed forward, rad/s
-MEMORY_SIZE = 6
+MEMORY_THRUST_LIMITED = 6  # 1 when the held u1 was cut to what the rotors can give, else 0
+MEMORY_SIZE = 7
