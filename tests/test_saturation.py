@@ -67,7 +67,8 @@ def test_the_commands_are_the_limited_thrust_mixed_as_before(vehicle: qp.Vehicle
     out = np.empty(4)
     for row in range(0, len(climb) - 1, 97):
         ratio = density_ratio(params, float(climb.states[row, 2]))
-        saturating_rotor_speeds(*inputs[row], vehicle.thrust_coefficient * ratio,
+        u1, u2, u3, u4 = (float(value) for value in inputs[row])
+        saturating_rotor_speeds(u1, u2, u3, u4, vehicle.thrust_coefficient * ratio,
                                 vehicle.arm_length, vehicle.drag_coefficient * ratio,
                                 vehicle.rotor_speed_min, vehicle.rotor_speed_max, out)
         np.testing.assert_array_equal(out, commands[row])

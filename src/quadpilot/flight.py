@@ -63,6 +63,8 @@ class Flight:
     status: Status = "completed"
     message: str = ""
     channels: dict[str, np.ndarray] = field(default_factory=dict)
+    # figures over every step flown, logged or not (quadpilot.simulation.flight_aggregates)
+    aggregates: dict[str, float] = field(default_factory=dict)
     mission: MissionRecord | None = None
 
     def __post_init__(self) -> None:

@@ -14,7 +14,17 @@ from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core import trajectory as T
 from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
-from quadpilot.core.loop import fly_closed_loop, fly_open_loop
+from quadpilot.core.loop import (
+    AGG_MAX_SPEED2,
+    AGG_MAX_Z,
+    AGG_MIN_TILT_COS,
+    AGG_SAMPLES,
+    AGG_SATURATED,
+    fly_closed_loop,
+    fly_open_loop,
+    new_aggregates,
+    note_sample,
+)
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, flight_diverged
 from quadpilot.flight import Flight
@@ -222,6 +232,26 @@ def flight_channels(references: np.ndarray, inputs: np.ndarray, rotor_commands: 
     }
 
 
+def flight_aggregates(aggregates: np.ndarray) -> dict[str, float]:
+    """The kernel's running aggregates (:mod:`quadpilot.core.loop`) as figures over every step
+    of a flight, logged or not: ``samples`` (states seen, the start and the end included),
+    ``saturated_samples`` and ``saturated_fraction`` (of them, where the vehicle could not give
+    what the controller asked), ``max_tilt_deg``, ``max_speed_m_s`` and ``min_altitude_m``."""
+    samples = float(aggregates[AGG_SAMPLES])
+    if samples == 0.0:
+        return {"samples": 0.0, "saturated_samples": 0.0, "saturated_fraction": 0.0,
+                "max_tilt_deg": math.nan, "max_speed_m_s": math.nan, "min_altitude_m": math.nan}
+    tilt_cos = min(max(float(aggregates[AGG_MIN_TILT_COS]), -1.0), 1.0)
+    return {
+        "samples": samples,
+        "saturated_samples": float(aggregates[AGG_SATURATED]),
+        "saturated_fraction": float(aggregates[AGG_SATURATED]) / samples,
+        "max_tilt_deg": math.degrees(math.acos(tilt_cos)),
+        "max_speed_m_s": math.sqrt(float(aggregates[AGG_MAX_SPEED2])),
+        "min_altitude_m": -float(aggregates[AGG_MAX_Z]),
+    }
+
+
 class Simulation:
     """A closed-loop flight that can be advanced block by block.
 
@@ -236,6 +266,12 @@ class Simulation:
     the weight, m·g), which exercises the inner loop alone.  Each is one row for the whole block
     or one row per step.  With ``ideal`` the controller's u1..u4 are applied
     exactly, with no rotor and no limit (not even Ω² ≥ 0), as the paper's figures imply.
+
+    With ``log_every`` = k the log keeps one row every k steps (steps 0, k, 2k, ..., and the last
+    one), written while flying, so that a long flight needs memory for its logged rows only;
+    the default logs every step.  Whatever is logged, :attr:`aggregates` (and a flight's
+    ``aggregates``) count every step, and after each :meth:`run_leg` the positions of every step
+    of that block are in :attr:`block_track`.
     """
 
     def __init__(
@@ -247,30 +283,37 @@ class Simulation:
         environment: Environment | None = None,
         dt: float = 0.001,
         ideal: bool = False,
+        log_every: int = 1,
     ) -> None:
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
         self.controller = controller if controller is not None else Controller.preset("paper")
         if not (math.isfinite(dt) and dt > 0.0):
             raise InputError(f"dt must be a positive number of seconds, got {dt}")
+        if isinstance(log_every, bool) or not (isinstance(log_every, int) and log_every >= 1):
+            raise InputError(f"log_every must be a whole number of steps ≥ 1, got {log_every!r}")
         self.dt = dt
         self.ideal = ideal
+        self.log_every = log_every
         try:
             self._gains = self.controller.pack(dt, ideal)
         except ValueError as error:
             raise InputError(str(error)) from None
         self._params = pack_params(vehicle, self.environment)
-        start = kernel_state(vehicle, self.environment, state0)
+        self._current = kernel_state(vehicle, self.environment, state0)  # not logged yet
+        self._steps = 0  # steps flown: self._current is the state at this step
         self._memory = np.zeros(G.MEMORY_SIZE)
+        self._aggregates = new_aggregates()
         self._states: np.ndarray
         self._references: np.ndarray
         self._inputs: np.ndarray
         self._rotor_commands: np.ndarray
         self._saturated: np.ndarray
         self._capacity = 0
-        self._rows = 1
+        self._rows = 0  # logged rows
         self._grow(1024)
-        self._states[0] = start
+        self._track = np.empty((0, 3))  # scratch for run_leg's positions, reused every block
+        self._track_rows = 0
         self._last: tuple[np.ndarray, int] | None = None
         self._failure: FlightDiverged | None = None
 
@@ -278,11 +321,10 @@ class Simulation:
         if rows <= self._capacity:
             return
         capacity = max(rows, 2 * self._capacity)
-        previous = self._rows if self._capacity else 0
+        previous = self._rows
 
         def grown(old: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
-            # rows are written before they are read: by the kernel, or by _log for the last one
-            new = np.empty(shape)
+            new = np.empty(shape)  # rows are written by the kernel before they are read
             if old is not None:
                 new[:previous] = old[:previous]
             return new
@@ -293,22 +335,39 @@ class Simulation:
         self._inputs = grown(None if first else self._inputs, (capacity, 4))
         self._rotor_commands = grown(None if first else self._rotor_commands, (capacity, 4))
         self._saturated = grown(None if first else self._saturated, (capacity,))
-        if first:  # nothing has been commanded before the first run
-            self._references[0] = math.nan
-            self._inputs[0] = math.nan
-            self._rotor_commands[0] = math.nan
-            self._saturated[0] = 0.0
         self._capacity = capacity
+
+    @property
+    def capacity(self) -> int:
+        """How many log rows the buffers hold before they must grow."""
+        return self._capacity
 
     @property
     def time(self) -> float:
         """Simulated time so far, s."""
-        return (self._rows - 1) * self.dt
+        return self._steps * self.dt
 
     @property
     def state(self) -> np.ndarray:
         """The current 12-entry state (a copy)."""
-        return np.array(self._states[self._rows - 1, : S.RIGID_BODY_SIZE])
+        return np.array(self._current[: S.RIGID_BODY_SIZE])
+
+    @property
+    def aggregates(self) -> dict[str, float]:
+        """Figures over every step flown so far, logged or not (see :func:`flight_aggregates`);
+        the current state counts once the controller has run on it."""
+        return flight_aggregates(self._aggregates)
+
+    @property
+    def block_track(self) -> np.ndarray:
+        """``[x, y, altitude]`` (m) at every step of the last :meth:`run_leg` block, from its
+        first state to its last (``steps + 1`` rows; up to the last good one if it failed).
+
+        A read-only view of a scratch buffer that the next block overwrites: copy it to keep it.
+        """
+        view = self._track[: self._track_rows]
+        view.flags.writeable = False
+        return view
 
     def run(
         self,
@@ -395,62 +454,96 @@ class Simulation:
         row[T.LEG_KIND] = T.KIND_STOP
         return row
 
-    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> None:
+    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> np.ndarray:
         """Fly ``steps`` steps along ``leg`` (from :meth:`leg`), whose set-point started moving
         ``since_start`` seconds before this block.  The set-point moves at every step inside the
-        compiled loop; this is the guidance loop's fast path."""
+        compiled loop; this is the guidance loop's fast path.
+
+        Returns :attr:`block_track`: the position of every step of this block, whatever the
+        log keeps (a view that the next block overwrites)."""
         row = leg.copy()
         row[T.LEG_TIME] = since_start
-        self._advance(row.reshape(1, SETPOINT_SIZE), LEG_MODE, steps)
+        if self._track.shape[0] < steps + 1:
+            self._track = np.empty((max(steps + 1, 2 * self._track.shape[0]), 3))
+        self._advance(row.reshape(1, SETPOINT_SIZE), LEG_MODE, steps, self._track[: steps + 1])
+        return self.block_track
 
-    def _advance(self, rows: np.ndarray, kernel_mode: int, n_steps: int) -> None:
+    def _advance(self, rows: np.ndarray, kernel_mode: int, n_steps: int,
+                 track: np.ndarray | None = None) -> None:
         if self._failure is not None:
             raise InputError(f"the simulation has stopped: {self._failure}")
-        first = self._rows - 1
-        self._grow(first + n_steps + 1)
-        last = first + n_steps + 1
-        done, status = fly_closed_loop(
-            self._states[first].copy(), rows, kernel_mode, self.dt, self._params,
-            self._gains, self._memory, self._states[first:last], self._references[first:last],
-            self._inputs[first:last], self._rotor_commands[first:last],
-            self._saturated[first:last],
+        every = self.log_every
+        first = self._rows
+        # the rows this block may log: ceil(n_steps / every), and the last good step on failure
+        self._grow(first + -(-n_steps // every) + 1)
+        final = np.empty(S.SIZE)
+        done, status, logged = fly_closed_loop(
+            self._current, rows, kernel_mode, self.dt, self._params, self._gains, self._memory,
+            n_steps, every, self._steps % every, self._states[first:], self._references[first:],
+            self._inputs[first:], self._rotor_commands[first:], self._saturated[first:],
+            np.empty((0, 3)) if track is None else track, self._aggregates, final,
         )
+        self._rows = first + logged
+        if track is not None:
+            self._track_rows = n_steps + 1 if status == S.STATUS_OK else done
         if kernel_mode == LEG_MODE:  # the final row's set-point: the leg where this block ended
-            final = np.zeros(SETPOINT_SIZE)
-            T.leg_setpoint(rows[0], rows[0, T.LEG_TIME] + n_steps * self.dt, final)
-            self._last = (final, POSITION_MODE)
+            end = np.zeros(SETPOINT_SIZE)
+            T.leg_setpoint(rows[0], rows[0, T.LEG_TIME] + n_steps * self.dt, end)
+            self._last = (end, POSITION_MODE)
         else:
             self._last = (rows[-1].copy(), kernel_mode)
         if status == S.STATUS_OK:
-            self._rows = last
+            self._steps += n_steps
+            self._current = final
             return
-        self._rows = first + done  # the good rows; row first + done holds the offending state
-        self._failure = flight_diverged(status, (first + done) * self.dt,
-                                    self._states[first + done], self._log(complete=False))
+        failed_at = (self._steps + done) * self.dt
+        self._steps += done - 1  # the last good step, the log's last row
+        self._current = self._states[self._rows - 1].copy()
+        self._failure = flight_diverged(status, failed_at, final, self._log(complete=False))
         raise self._failure
 
     def _log(self, complete: bool) -> Flight:
-        rows = self._rows
-        references = self._references[:rows].copy()
-        inputs = self._inputs[:rows].copy()
-        rotor_commands = self._rotor_commands[:rows].copy()
-        saturated = self._saturated[:rows].copy()
-        if complete and self._last is not None:
-            # the controller's output for the final state, without advancing its memory
-            setpoint, mode = self._last
-            saturated[-1] = control(
-                self._states[rows - 1], setpoint, mode, self._params, self._gains,
-                self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1],
-            )
+        """The logged rows as a :class:`Flight`; with ``complete``, plus the current state with
+        the controller's output for it (without advancing its memory) as the last row."""
+        logged = self._rows
+        rows = logged + 1 if complete else logged
+        states = np.empty((rows, S.SIZE))
+        references = np.empty((rows, 6))
+        inputs = np.empty((rows, 4))
+        rotor_commands = np.empty((rows, 4))
+        saturated = np.empty(rows)
+        states[:logged] = self._states[:logged]
+        references[:logged] = self._references[:logged]
+        inputs[:logged] = self._inputs[:logged]
+        rotor_commands[:logged] = self._rotor_commands[:logged]
+        saturated[:logged] = self._saturated[:logged]
+        aggregates = self._aggregates.copy()
+        if complete:
+            states[-1] = self._current
+            if self._last is not None:
+                setpoint, mode = self._last
+                saturated[-1] = control(
+                    self._current, setpoint, mode, self._params, self._gains,
+                    self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1],
+                )
+            else:  # nothing has been commanded yet
+                references[-1] = math.nan
+                inputs[-1] = math.nan
+                rotor_commands[-1] = math.nan
+                saturated[-1] = 0.0
+            note_sample(self._current, bool(saturated[-1]), aggregates)
+        t = (np.arange(rows) * self.log_every) * self.dt
+        t[-1] = self._steps * self.dt  # the last row is the last step, on the grid or not
         channels = flight_channels(references, inputs, rotor_commands, saturated)
         return Flight(
-            t=np.arange(rows) * self.dt,
-            states=self._states[:rows, : S.RIGID_BODY_SIZE].copy(),
-            rotor_speeds=self._states[:rows, S.ROTOR :].copy(),
+            t=t,
+            states=states[:, : S.RIGID_BODY_SIZE].copy(),
+            rotor_speeds=states[:, S.ROTOR :].copy(),
             vehicle=self.vehicle,
             environment=self.environment,
-            dt=self.dt,
+            dt=self.dt * self.log_every,
             channels=channels,
+            aggregates=flight_aggregates(aggregates),
         )
 
     def flight(self) -> Flight:

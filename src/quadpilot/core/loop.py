@@ -107,6 +107,41 @@ def fly_open_loop(
     return n_steps, S.STATUS_OK
 
 
+# Running aggregates of a closed-loop flight over every step, whatever is logged: a flat array
+# carried from block to block (see :func:`note_sample`).
+AGG_SAMPLES = 0  # states seen (each step's, and the final one)
+AGG_SATURATED = 1  # of which the controller's output at that state saturated
+AGG_MIN_TILT_COS = 2  # the smallest cos(roll)·cos(pitch): the largest tilt
+AGG_MAX_SPEED2 = 3  # the largest squared speed, m²/s²
+AGG_MAX_Z = 4  # the largest NED z: the lowest altitude, m below the origin
+AGG_SIZE = 5
+
+
+def new_aggregates() -> np.ndarray:
+    """Aggregates of a flight that has seen no state yet."""
+    aggregates = np.zeros(AGG_SIZE)
+    aggregates[AGG_MIN_TILT_COS] = math.inf
+    aggregates[AGG_MAX_SPEED2] = -math.inf
+    aggregates[AGG_MAX_Z] = -math.inf
+    return aggregates
+
+
+@jit
+def note_sample(state: np.ndarray, saturated: bool, aggregates: np.ndarray) -> None:
+    """Count ``state`` (and whether the controller saturated there) into ``aggregates``."""
+    aggregates[AGG_SAMPLES] += 1.0
+    if saturated:
+        aggregates[AGG_SATURATED] += 1.0
+    tilt_cos = math.cos(state[S.ROLL]) * math.cos(state[S.PITCH])
+    if tilt_cos < aggregates[AGG_MIN_TILT_COS]:
+        aggregates[AGG_MIN_TILT_COS] = tilt_cos
+    speed2 = state[S.U] * state[S.U] + state[S.V] * state[S.V] + state[S.W] * state[S.W]
+    if speed2 > aggregates[AGG_MAX_SPEED2]:
+        aggregates[AGG_MAX_SPEED2] = speed2
+    if state[S.Z] > aggregates[AGG_MAX_Z]:
+        aggregates[AGG_MAX_Z] = state[S.Z]
+
+
 @jit
 def fly_closed_loop(
     state0: np.ndarray,
@@ -116,49 +151,111 @@ def fly_closed_loop(
     params: np.ndarray,
     gains: np.ndarray,
     memory: np.ndarray,
+    n_steps: int,
+    every: int,
+    phase: int,
     states: np.ndarray,
     references: np.ndarray,
     inputs: np.ndarray,
     rotor_commands: np.ndarray,
     saturated: np.ndarray,
-) -> tuple[int, int]:
-    """Fly ``states.shape[0] - 1`` steps of the cascade controller from ``state0`` (16 entries).
+    track: np.ndarray,
+    aggregates: np.ndarray,
+    final: np.ndarray,
+) -> tuple[int, int, int]:
+    """Fly ``n_steps`` steps of the cascade controller from ``state0`` (16 entries).
 
     ``setpoints`` is (n_steps, SETPOINT_SIZE), or one row for the whole block, laid out as
     ``mode`` says (see :mod:`quadpilot.core.control`); row i acts over step i.  In ``LEG_MODE``
     the one row describes a leg (:mod:`quadpilot.core.trajectory`) whose moving set-point is
-    evaluated at every step.  The controller runs at the start
-    of every step (the position loop every ``gains[OUTER_EVERY]`` steps, its output held between),
-    and row i of ``references`` (n+1, 6), ``inputs`` (n+1, 4), ``rotor_commands`` (n+1, 4) and
-    ``saturated`` (n+1,) records what it did over step i.  The last row of those is left for the
-    caller (the next block's first step, or :func:`control` at the end of the flight).
-    ``memory`` carries the outer loop's held output and phase between calls.
+    evaluated at every step.  The controller runs at the start of every step (the position loop
+    every ``gains[OUTER_EVERY]`` steps, its output held between); ``memory`` carries its held
+    output and phase between calls.
 
-    Returns ``(steps_done, status)`` as :func:`fly_open_loop` does.
+    The log is written while flying, one row every ``every`` steps: step i of the block is
+    logged when ``(phase + i) % every == 0`` (``phase`` is the flight's step count at
+    ``state0``, modulo ``every``), into the next row of ``states`` (rows, 16), ``references``
+    (rows, 6), ``inputs`` (rows, 4), ``rotor_commands`` (rows, 4) and ``saturated`` (rows,):
+    the state and what the controller did over that step.  The state after the last step goes
+    to ``final`` and is left for the caller (the next block's first step, or :func:`control` at
+    the end of the flight).  Every step, logged or not, is counted into ``aggregates``
+    (:func:`note_sample`), and, unless ``track`` has no rows, its position ``[x, y, altitude]``
+    written to ``track[i]`` (``n_steps + 1`` rows, the last one the final state's).
+
+    Returns ``(steps_done, status, rows_logged)``.  On a status other than ``STATUS_OK`` the
+    offending state is in ``final``, the flight is good up to step ``steps_done - 1``, and that
+    last good step is logged even when ``every`` would skip it, so that the log ends where the
+    flight did (the rows then hold at most ``ceil(n_steps / every) + 1``).
     """
-    n_steps = states.shape[0] - 1
     constant = setpoints.shape[0] == 1
     direct = gains[G.IDEAL] != 0.0
-    work = np.empty((5, state0.shape[0]))
+    tracking = track.shape[0] > 0
+    size = state0.shape[0]
+    work = np.empty((5, size))
     moving = np.empty(SETPOINT_SIZE)
-    for j in range(state0.shape[0]):
-        states[0, j] = state0[j]
+    current = np.empty(size)
+    following = np.empty(size)
+    spare_reference = np.empty(6)
+    spare_inputs = np.empty(4)
+    spare_rotors = np.empty(4)
+    for j in range(size):
+        current[j] = state0[j]
+    row = 0
     for i in range(n_steps):
+        logged = phase == 0
+        if logged:  # the controller writes straight into the log's row
+            reference = references[row]
+            command_inputs = inputs[row]
+            command_rotors = rotor_commands[row]
+        else:
+            reference = spare_reference
+            command_inputs = spare_inputs
+            command_rotors = spare_rotors
         if mode == LEG_MODE:
             leg_setpoint(setpoints[0], setpoints[0, LEG_TIME] + i * dt, moving)
-            saturated[i] = control(states[i], moving, POSITION_MODE, params, gains, memory,
-                                   references[i], inputs[i], rotor_commands[i])
+            flag = control(current, moving, POSITION_MODE, params, gains, memory, reference,
+                           command_inputs, command_rotors)
         else:
-            saturated[i] = control(
-                states[i], setpoints[0] if constant else setpoints[i], mode, params, gains,
-                memory, references[i], inputs[i], rotor_commands[i],
-            )
-        command = inputs[i] if direct else rotor_commands[i]
-        rk4_step(states[i], command, direct, dt, params, states[i + 1], work)
+            flag = control(current, setpoints[0] if constant else setpoints[i], mode, params,
+                           gains, memory, reference, command_inputs, command_rotors)
+        note_sample(current, flag, aggregates)
+        if tracking:
+            track[i, 0] = current[S.X]
+            track[i, 1] = current[S.Y]
+            track[i, 2] = -current[S.Z]
+        if logged:
+            for j in range(size):
+                states[row, j] = current[j]
+            saturated[row] = flag
+            row += 1
+        phase += 1
+        if phase == every:
+            phase = 0
+        command = command_inputs if direct else command_rotors
+        rk4_step(current, command, direct, dt, params, following, work)
         if direct:
             for k in range(4):
-                states[i + 1, S.ROTOR + k] = rotor_commands[i, k]
-        status = check_state(states[i + 1])
+                following[S.ROTOR + k] = command_rotors[k]
+        status = check_state(following)
         if status != S.STATUS_OK:
-            return i + 1, status
-    return n_steps, S.STATUS_OK
+            for j in range(size):
+                final[j] = following[j]
+            if not logged:  # the last good step, so that the log ends where the flight did
+                for j in range(size):
+                    states[row, j] = current[j]
+                for k in range(6):
+                    references[row, k] = reference[k]
+                for k in range(4):
+                    inputs[row, k] = command_inputs[k]
+                    rotor_commands[row, k] = command_rotors[k]
+                saturated[row] = flag
+                row += 1
+            return i + 1, status, row
+        current, following = following, current
+    for j in range(size):
+        final[j] = current[j]
+    if tracking:
+        track[n_steps, 0] = current[S.X]
+        track[n_steps, 1] = current[S.Y]
+        track[n_steps, 2] = -current[S.Z]
+    return n_steps, S.STATUS_OK, row
