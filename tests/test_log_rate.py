@@ -4,7 +4,10 @@ step into the flight's aggregates; guidance sees every step's position of the bl
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,3 +150,12 @@ def test_log_every_must_be_a_whole_number_of_steps(bad: object) -> None:
     with pytest.raises(qp.InputError, match="log_every"):
         qp.Simulation(qp.Vehicle.preset("luukkonen2011"), HOVER,
                       log_every=bad)  # type: ignore[arg-type]
+
+
+def test_the_memory_benchmark_runs() -> None:
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_memory.py"
+    result = subprocess.run([sys.executable, str(script), "--minutes", "0.5"],
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "3,001 rows for 30,000 steps" in result.stdout
+    assert "ru_maxrss" in result.stdout and "tracemalloc" in result.stdout
