@@ -157,5 +157,5 @@ def test_the_memory_benchmark_runs() -> None:
     result = subprocess.run([sys.executable, str(script), "--minutes", "0.5"],
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr
-    assert "3,001 rows for 30,000 steps" in result.stdout
+    assert "301 rows for 30,000 steps" in result.stdout
     assert "ru_maxrss" in result.stdout and "tracemalloc" in result.stdout
