@@ -35,6 +35,18 @@ def test_each_vehicle_flies_bit_for_bit_as_alone() -> None:
         np.testing.assert_array_equal(together.rotor_speeds, alone.rotor_speeds)
         for name in alone.channels:
             np.testing.assert_array_equal(together.column(name), alone.column(name))
+        assert together.aggregates == alone.aggregates
+
+
+def test_a_sparse_batch_counts_every_step_into_its_aggregates() -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    targets = [[0.0, 0.0, 60.0, 0.0], [1.0, 0.0, 10.0, 0.0]]
+    sparse = fly_batch(vehicle, HOVER, targets, 3.0, record_every=250)
+    for j, target in enumerate(targets):
+        alone = qp.fly_to(vehicle, HOVER, target, 3.0)
+        assert sparse.flight(j).aggregates == alone.aggregates
+        assert alone.aggregates["samples"] == 3001
+    assert sparse.flight(0).aggregates["saturated_fraction"] > 0.1
 
 
 @pytest.mark.parametrize("ideal", [False, True])
@@ -135,6 +147,7 @@ def test_a_failed_flight_keeps_every_row_recorded_before_the_failure(every: int)
         assert len(together) == len(range(0, good, every))
         np.testing.assert_array_equal(together.states, alone.value.flight.states[::every])
         np.testing.assert_array_equal(together.t, alone.value.flight.t[::every])
+        assert together.aggregates == alone.value.flight.aggregates
         failure = batch.failure(j)
         assert failure is not None
         np.testing.assert_array_equal(failure.flight.states[-1],

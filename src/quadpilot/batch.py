@@ -14,11 +14,13 @@ from quadpilot.control import Controller
 from quadpilot.core import batch as kernel
 from quadpilot.core import state as S
 from quadpilot.core.control import SETPOINT_SIZE
+from quadpilot.core.loop import new_aggregates
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, describe_failure, flight_diverged
 from quadpilot.flight import Flight
 from quadpilot.simulation import (
     SetpointMode,
+    flight_aggregates,
     flight_channels,
     kernel_setpoints,
     kernel_state,
@@ -36,7 +38,8 @@ class BatchResult:
     """What a batch flew: for vehicle j, ``states[j]`` (rows, 12) at the times ``t`` (rows,),
     and so on; ``status[j]`` is ``"completed"`` or ``"diverged"`` with ``messages[j]``, and
     ``codes[j]`` the kernel's status code (``STATUS_*`` of :mod:`quadpilot.core.state`) that says
-    why."""
+    why.  ``aggregates[j]`` are the kernel's running aggregates over every step, recorded or not
+    (as :meth:`flight` gives them, :func:`~quadpilot.simulation.flight_aggregates`)."""
 
     t: np.ndarray
     states: np.ndarray
@@ -45,6 +48,7 @@ class BatchResult:
     inputs: np.ndarray
     rotor_commands: np.ndarray
     saturated: np.ndarray
+    aggregates: np.ndarray
     steps_done: np.ndarray
     codes: np.ndarray
     status: tuple[str, ...]
@@ -81,7 +85,8 @@ class BatchResult:
                       dt=self.dt * self.every,
                       status="completed" if self.status[index] == "completed" else "diverged",
                       message=self.messages[index],
-                      channels={name: values.copy() for name, values in channels.items()})
+                      channels={name: values.copy() for name, values in channels.items()},
+                      aggregates=flight_aggregates(self.aggregates[index]))
 
 
 def _each(value: object, count: int, name: str) -> list[object]:
@@ -154,9 +159,11 @@ def fly_batch(
     inputs = np.empty((count, rows, 4))
     rotor_commands = np.empty((count, rows, 4))
     saturated = np.empty((count, rows))
+    aggregates = np.tile(new_aggregates(), (count, 1))
     result = np.zeros((count, 2), dtype=np.int64)
     kernel.fly_batch(states_16, rows_setpoints, kernel_mode, dt, params, gains, n_steps,
-                     record_every, states, references, inputs, rotor_commands, saturated, result)
+                     record_every, states, references, inputs, rotor_commands, saturated,
+                     aggregates, result)
     t = np.minimum(np.arange(rows) * record_every, n_steps) * dt
     status = tuple(STATUS_NAMES[int(code)] for code in result[:, 1])
     messages = tuple(
@@ -166,7 +173,7 @@ def fly_batch(
     return BatchResult(t=t, states=states[:, :, : S.RIGID_BODY_SIZE],
                        rotor_speeds=states[:, :, S.ROTOR :], references=references,
                        inputs=inputs, rotor_commands=rotor_commands, saturated=saturated,
-                       steps_done=result[:, 0].copy(), codes=result[:, 1].copy(),
+                       aggregates=aggregates, steps_done=result[:, 0].copy(), codes=result[:, 1].copy(),
                        status=status, messages=messages,
                        vehicles=tuple(fleet), environments=tuple(worlds), dt=dt,
                        every=record_every)

@@ -10,7 +10,7 @@ from quadpilot.core import gains as G
 from quadpilot.core import state as S
 from quadpilot.core._jit import jit, jit_parallel
 from quadpilot.core.control import SETPOINT_SIZE, control
-from quadpilot.core.loop import check_state, rk4_step
+from quadpilot.core.loop import check_state, note_sample, rk4_step
 
 
 @jit
@@ -18,7 +18,7 @@ def _fly_one(
     vehicle: int, state0: np.ndarray, setpoint: np.ndarray, mode: int, dt: float,
     params: np.ndarray, gains: np.ndarray, n_steps: int, every: int,
     states: np.ndarray, references: np.ndarray, inputs: np.ndarray, rotor_commands: np.ndarray,
-    saturated: np.ndarray, result: np.ndarray,
+    saturated: np.ndarray, aggregates: np.ndarray, result: np.ndarray,
 ) -> None:
     direct = gains[G.IDEAL] != 0.0
     size = state0.shape[0]
@@ -39,6 +39,7 @@ def _fly_one(
         flag = control(current, setpoint, mode, params, gains,
                        memory.copy() if last else memory, reference, command_inputs,
                        command_rotors)
+        note_sample(current, flag, aggregates[vehicle])
         if i % every == 0 or last:
             row = i // every if not last else states.shape[1] - 1
             for k in range(size):
@@ -73,7 +74,8 @@ def _fly_one(
 def fly_batch(
     states0: np.ndarray, setpoints: np.ndarray, mode: int, dt: float, params: np.ndarray,
     gains: np.ndarray, n_steps: int, every: int, states: np.ndarray, references: np.ndarray,
-    inputs: np.ndarray, rotor_commands: np.ndarray, saturated: np.ndarray, result: np.ndarray,
+    inputs: np.ndarray, rotor_commands: np.ndarray, saturated: np.ndarray,
+    aggregates: np.ndarray, result: np.ndarray,
 ) -> None:
     """Fly vehicle j from ``states0[j]`` (16 entries) toward the constant ``setpoints[j]``
     (``SETPOINT_SIZE`` entries, laid out as ``mode`` says) with ``params[j]`` and ``gains[j]``,
@@ -81,6 +83,8 @@ def fly_batch(
     controller did are recorded: ``states`` is (N, rows, 16) with
     ``rows = ceil(n_steps / every) + 1`` (the last row is the final state), ``references``
     (N, rows, 6), ``inputs`` and ``rotor_commands`` (N, rows, 4), ``saturated`` (N, rows).
+    Every step, recorded or not, is counted into ``aggregates[j]`` (``AGG_SIZE`` entries from
+    :func:`quadpilot.core.loop.new_aggregates`; see :func:`quadpilot.core.loop.note_sample`).
     ``result[j]`` is ``(steps_done, status)``; a vehicle that fails stops there and its last row
     holds the offending state.
     """
@@ -88,4 +92,4 @@ def fly_batch(
     for vehicle in numba.prange(states0.shape[0]):
         _fly_one(vehicle, states0[vehicle], setpoints[vehicle], mode, dt, params[vehicle],
                  gains[vehicle], n_steps, every, states, references, inputs, rotor_commands,
-                 saturated, result)
+                 saturated, aggregates, result)
