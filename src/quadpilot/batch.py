@@ -173,7 +173,7 @@ def fly_batch(
     return BatchResult(t=t, states=states[:, :, : S.RIGID_BODY_SIZE],
                        rotor_speeds=states[:, :, S.ROTOR :], references=references,
                        inputs=inputs, rotor_commands=rotor_commands, saturated=saturated,
-                       aggregates=aggregates, steps_done=result[:, 0].copy(), codes=result[:, 1].copy(),
-                       status=status, messages=messages,
+                       aggregates=aggregates, steps_done=result[:, 0].copy(),
+                       codes=result[:, 1].copy(), status=status, messages=messages,
                        vehicles=tuple(fleet), environments=tuple(worlds), dt=dt,
                        every=record_every)
