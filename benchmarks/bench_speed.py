@@ -208,14 +208,14 @@ def main() -> None:
 
     qp.fly("paper-square")  # compiled and warm
     mission_wall = best_of(repeats, lambda: qp.fly("paper-square"))
-    simulated = float(qp.fly("paper-square").t[-1])
+    simulated = float(qp.fly("paper-square").flight.t[-1])
     print(f"paper-square mission through the guidance loop ({simulated:.1f} s simulated):"
           f" {simulated / mission_wall:,.0f}x real time ({mission_wall * 1e3:.0f} ms)")
     suite = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
     hurdles = qp.load_scenario(suite / "10-square-with-hurdles.yaml")
     qp.fly(hurdles)
     hurdle_wall = best_of(repeats, lambda: qp.fly(hurdles))
-    hurdle_time = float(qp.fly(hurdles).t[-1])
+    hurdle_time = float(qp.fly(hurdles).flight.t[-1])
     print(f"square-with-hurdles mission, geometric avoider ({hurdle_time:.1f} s simulated):"
           f" {hurdle_time / hurdle_wall:,.0f}x real time ({hurdle_wall * 1e3:.0f} ms)")
     print(f"planning a detour (visibility graph + Dijkstra), per replan: {planning_time():.2f} ms")

@@ -20,6 +20,7 @@ from quadpilot.guidance.avoidance import (
     route_length,
 )
 from quadpilot.guidance.waypoints import WaypointFollower
+from quadpilot.plots import mission_figures
 from quadpilot.scenario import Hurdle, Scenario, parse_scenario
 
 SUITE = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "suite").glob("*.yaml"))
@@ -52,8 +53,7 @@ def test_paper_method_avoids_the_paper_hurdle() -> None:
     assert summary["status"] == "completed" and summary["reached_all_waypoints"]
     assert not summary["collided"] and summary["min_clearance_m"] > 0.0
     assert summary["detections"] >= 1
-    assert flight.mission is not None
-    first = flight.mission.detections[0]
+    first = flight.detections[0]
     assert first.hurdles == (0,) and first.lookahead is not None
 
 
@@ -187,7 +187,7 @@ def test_fly_reports_detections_and_draws_figure_10(tmp_path: Path) -> None:
     summary = flight.summary()
     assert summary["detections"] == 1 and summary["inserted_waypoints"] > 0
     assert summary["reference_length_m"] > 80.0 and summary["path_ratio"] <= 1.05
-    names = sorted(path.name for path in flight.save_figures(tmp_path))
+    names = sorted(path.name for path in mission_figures(flight, tmp_path))
     assert names == ["avoidance.png", "time.png", "track.png", "track3d.png"]
 
 

@@ -19,28 +19,29 @@ from quadpilot.scenario import parse_scenario
 
 
 @pytest.fixture(scope="module")
-def square() -> qp.Flight:
+def square() -> qp.Mission:
     return qp.fly("paper-square")
 
 
-def test_paper_square_is_flown_as_the_paper_claims(square: qp.Flight) -> None:
+def test_paper_square_is_flown_as_the_paper_claims(square: qp.Mission) -> None:
     summary = square.summary()
     assert summary["status"] == "completed"
     assert summary["reached_all_waypoints"] and summary["waypoints_reached"] == 5
     assert summary["rms_cross_track_m"] <= 0.10
     scenario = qp.load_scenario("paper-square")
     route = np.array([scenario.start, *scenario.waypoints])
-    track = np.column_stack([square.states[:, 0], square.states[:, 1], square.altitude])
+    flight = square.flight
+    track = np.column_stack([flight.states[:, 0], flight.states[:, 1], flight.altitude])
     corners = np.min(np.linalg.norm(track[:, None, :2] - route[None, 1:, :2], axis=2), axis=1)
     away = corners > 2.0
     assert distance_to_polyline(track[away], route).max() <= 0.5
     # it ends hovering at the last waypoint
     assert np.linalg.norm(track[-1] - route[-1]) < 0.1
-    assert np.linalg.norm(square.states[-1, 3:6]) < 0.01
-    assert square.t[-1] == pytest.approx(summary["flight_time_s"] + 2.0)  # the final hover
+    assert np.linalg.norm(square.flight.states[-1, 3:6]) < 0.01
+    assert square.flight.t[-1] == pytest.approx(summary["flight_time_s"] + 2.0)  # the final hover
 
 
-def test_summary_fields(square: qp.Flight) -> None:
+def test_summary_fields(square: qp.Mission) -> None:
     summary = square.summary()
     for key in ("scenario", "reached_all_waypoints", "waypoints_reached", "flight_time_s",
                 "path_length_m", "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg",
@@ -53,16 +54,15 @@ def test_summary_fields(square: qp.Flight) -> None:
     json.dumps(summary)
 
 
-def test_waypoints_are_reached_in_order_and_legs_are_straight(square: qp.Flight) -> None:
-    assert square.mission is not None
-    times = square.mission.reached_times
+def test_waypoints_are_reached_in_order_and_legs_are_straight(square: qp.Mission) -> None:
+    times = square.reached_times
     assert list(times) == sorted(times) and len(times) == 5
-    first_leg = (square.t > times[0]) & (square.t < times[1])
+    first_leg = (square.flight.t > times[0]) & (square.flight.t < times[1])
     # along the first leg (due north at 10 m) the vehicle stays on the line
-    assert np.abs(square.states[first_leg, 1]).max() < 0.01
-    assert np.abs(square.altitude[first_leg] - 10.0).max() < 0.01
+    assert np.abs(square.flight.states[first_leg, 1]).max() < 0.01
+    assert np.abs(square.flight.altitude[first_leg] - 10.0).max() < 0.01
     # and no faster than the cruise speed
-    speed = np.linalg.norm(np.diff(square.states[:, 0:3], axis=0), axis=1) / square.dt
+    speed = np.linalg.norm(np.diff(square.flight.states[:, 0:3], axis=0), axis=1) / square.flight.dt
     assert speed.max() < 2.0 * 1.01
 
 
@@ -70,11 +70,11 @@ def test_hold_at_each_waypoint() -> None:
     scenario = qp.load_scenario("paper-square").model_copy(
         update={"guidance": qp.load_scenario("paper-square").guidance.model_copy(
             update={"hold": 2.0})})
-    flight = qp.fly(scenario)
-    assert flight.mission is not None and flight.status == "completed"
-    times = np.array(flight.mission.reached_times)
+    mission = qp.fly(scenario)
+    assert mission.status == "completed"
+    times = np.array(mission.reached_times)
     legs = np.diff(times)
-    plain = np.diff(qp.fly("paper-square").mission.reached_times)  # type: ignore[union-attr]
+    plain = np.diff(qp.fly("paper-square").reached_times)
     assert np.allclose(legs - plain, 2.0, atol=0.05)
 
 
@@ -88,12 +88,12 @@ MINI = textwrap.dedent(
 
 
 def test_time_limit_keeps_the_log_and_says_why() -> None:
-    flight = qp.fly(parse_scenario(MINI + "simulation: {time_limit: 4}\n", "mini"))
-    assert flight.status == "time_limit"
-    assert "time limit of 4 s" in flight.message and "1 of 2 waypoints" in flight.message
-    assert flight.t[-1] == pytest.approx(4.0)
-    summary = flight.summary()
-    assert summary["status"] == "time_limit" and summary["reason"] == flight.message
+    mission = qp.fly(parse_scenario(MINI + "simulation: {time_limit: 4}\n", "mini"))
+    assert mission.status == "time_limit"
+    assert "time limit of 4 s" in mission.message and "1 of 2 waypoints" in mission.message
+    assert mission.flight.t[-1] == pytest.approx(4.0)
+    summary = mission.summary()
+    assert summary["status"] == "time_limit" and summary["reason"] == mission.message
     assert not summary["reached_all_waypoints"] and summary["waypoints_reached"] == 1
 
 
@@ -102,7 +102,8 @@ def test_numerical_failure_keeps_the_log_and_says_why() -> None:
         MINI + "controller: {attitude: {pitch: {kp: 60, kd: 0}}, position: {max_tilt: 1.3}}\n"
         "vehicle: {rotor_speed_max: null}\n", "mini"))
     assert flight.status == "diverged" and "flight diverged at t = " in flight.message
-    assert len(flight) > 100 and np.all(np.isfinite(flight.states))
+    assert flight.flight.status == "diverged" and flight.flight.message == flight.message
+    assert len(flight.flight) > 100 and np.all(np.isfinite(flight.flight.states))
     assert flight.summary()["status"] == "diverged"
 
 
@@ -117,7 +118,7 @@ def test_hurdles_without_avoidance_are_flown_straight_and_hit() -> None:
     assert summary["detections"] == 0 and summary["inserted_waypoints"] == 0
 
 
-def test_pandas_and_csv(square: qp.Flight, tmp_path: Path) -> None:
+def test_pandas_and_csv(square: qp.Mission, tmp_path: Path) -> None:
     pd = pytest.importorskip("pandas")
     frame = square.to_pandas()
     assert isinstance(frame, pd.DataFrame)
@@ -195,12 +196,12 @@ def test_scenarios_and_schema_commands(tmp_path: Path) -> None:
     assert schema["title"] == "quadpilot scenario"
 
 
-def test_the_moving_set_point_is_tracked_to_centimetres(square: qp.Flight) -> None:
+def test_the_moving_set_point_is_tracked_to_centimetres(square: qp.Mission) -> None:
     # velocity, acceleration and jerk fed forward: the vehicle follows the set-point closely
     error = np.linalg.norm(np.column_stack([
-        square.column("x_ref") - square.column("x"),
-        square.column("y_ref") - square.column("y"),
-        square.column("altitude_ref") - square.altitude,
+        square.flight.column("x_ref") - square.flight.column("x"),
+        square.flight.column("y_ref") - square.flight.column("y"),
+        square.flight.column("altitude_ref") - square.flight.altitude,
     ]), axis=1)
     assert error.max() < 0.02
 

@@ -11,7 +11,7 @@ from quadpilot.control import Controller
 from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, QuadpilotError
 from quadpilot.flight import Flight
-from quadpilot.mission import fly
+from quadpilot.mission import Mission, fly
 from quadpilot.scenario import Scenario, load_scenario
 from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
 from quadpilot.vehicle import Vehicle
@@ -27,6 +27,7 @@ __all__ = [
     "Flight",
     "FlightDiverged",
     "InputError",
+    "Mission",
     "QuadpilotError",
     "Scenario",
     "Simulation",

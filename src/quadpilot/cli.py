@@ -301,11 +301,14 @@ def fly(
                           TimeElapsedColumn(), console=console, transient=True,
                           disable=not console.is_terminal) as bar:
                 task = bar.add_task(f"flying {plan.name}", total=plan.simulation.time_limit)
-                flight = fly_mission(plan, progress=lambda now: bar.update(task, completed=now))
-            summary = flight.summary()
-            _write_flight(flight, folder, parquet)
+                mission = fly_mission(plan,
+                                      progress=lambda now: bar.update(task, completed=now))
+            summary = mission.summary()
+            _write_flight(mission.flight, folder, parquet)
             write_json(folder / "summary.json", summary)
-            flight.save_figures(folder)
+            from quadpilot.plots import mission_figures
+
+            mission_figures(mission, folder)
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
@@ -318,8 +321,8 @@ def fly(
     console.print(table)
     written = ", ".join(sorted(path.name for path in folder_path.iterdir()))
     console.print(f"wrote {folder_path}/ {written}", highlight=False)
-    if flight.status != "completed":
-        _fail(f"{plan.name}: {flight.message}", EXIT_FLIGHT_FAILED)
+    if mission.status != "completed":
+        _fail(f"{plan.name}: {mission.message}", EXIT_FLIGHT_FAILED)
 
 
 @app.command(help=(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -14,30 +14,12 @@ from quadpilot.environment import Environment
 from quadpilot.io import atomic_write
 from quadpilot.vehicle import Vehicle
 
-if TYPE_CHECKING:
-    from quadpilot.guidance.waypoints import Detection
-    from quadpilot.scenario import Scenario
-
 CORE_COLUMNS = (
     "t", "x", "y", "z", "altitude", "u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw",
     "omega1", "omega2", "omega3", "omega4",
 )
 
-Status = Literal["completed", "diverged", "time_limit", "no_route"]
-
-
-@dataclass(frozen=True)
-class MissionRecord:
-    """What a mission flight knows beyond its log: the scenario it flew and what happened."""
-
-    scenario: Scenario
-    reached_times: tuple[float, ...]  # when each waypoint was reached, s
-    finished_at: float | None  # when the last waypoint was reached, s
-    wall_time_s: float
-    detections: tuple[Detection, ...] = ()  # hurdles seen ahead
-    inserted: tuple[tuple[float, float, float], ...] = ()  # waypoints the avoider added
-    legs: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = ()
-    reference_length_m: float | None = None  # shortest safe route through the waypoints
+Status = Literal["completed", "diverged"]
 
 
 @dataclass(frozen=True)
@@ -48,10 +30,10 @@ class Flight:
     ``[x, y, z, u, v, w, p, q, r, roll, pitch, yaw]`` (NED m, FRD m/s and rad/s, rad);
     ``rotor_speeds`` is (n, 4), the speeds the rotors actually turned at, rad/s.  ``channels`` holds
     any further logged signals, one (n,) array each, written after the core columns.
-    ``status`` is ``"completed"``, ``"time_limit"`` (a mission that ran out of time),
-    ``"no_route"`` (no way on that keeps the clearance: it ended hovering) or ``"diverged"``,
-    with the reason in ``message``; a diverged flight holds every good sample up
-    to the failure.  ``mission`` is set for flights of a scenario (:func:`quadpilot.fly`).
+    ``status`` is ``"completed"`` or ``"diverged"``, with the reason in ``message``; a diverged
+    flight holds every good sample up to the failure.  A flight of a scenario is held by the
+    :class:`~quadpilot.mission.Mission` that :func:`quadpilot.fly` returns, which says how the
+    mission ended.
     """
 
     t: np.ndarray
@@ -63,7 +45,6 @@ class Flight:
     status: Status = "completed"
     message: str = ""
     channels: dict[str, np.ndarray] = field(default_factory=dict)
-    mission: MissionRecord | None = None
 
     def __post_init__(self) -> None:
         n = self.t.shape[0]
@@ -119,12 +100,6 @@ class Flight:
 
         return atomic_write(path, write)
 
-    def summary(self) -> dict[str, Any]:
-        """The mission summary (see :func:`quadpilot.metrics.mission_summary`)."""
-        from quadpilot.metrics import mission_summary
-
-        return mission_summary(self)
-
     def to_pandas(self) -> Any:
         """The log as a pandas DataFrame indexed by time; needs pandas."""
         try:
@@ -133,12 +108,6 @@ class Flight:
             raise ImportError("to_pandas needs pandas: pip install pandas") from None
         table = self.table()
         return pd.DataFrame(table).set_index("t")
-
-    def save_figures(self, folder: str | os.PathLike[str]) -> list[Path]:
-        """Draw the mission figures into ``folder`` (:func:`quadpilot.plots.mission_figures`)."""
-        from quadpilot.plots import mission_figures
-
-        return mission_figures(self, Path(folder))
 
     def to_parquet(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as Parquet; needs the optional extra ``quadpilot[parquet]`` (pyarrow)."""

@@ -1,17 +1,18 @@
-"""Measures of a flight: step-response figures now, tracking and clearance as the project grows."""
+"""Measures of a flight on plain arrays: step-response figures, distances to a route and to
+hurdles.  They know nothing of missions; :class:`quadpilot.mission.Mission` puts them together."""
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:
-    from quadpilot.flight import Flight
+from quadpilot.scenario import Hurdle
 
 
 @dataclass(frozen=True)
@@ -130,17 +131,12 @@ def distance_to_polyline(points: np.ndarray, vertices: np.ndarray) -> np.ndarray
     return best
 
 
-def hurdle_clearance(flight: Flight) -> np.ndarray:
-    """Per sample, the smallest horizontal distance (m) from the vehicle to any hurdle it is not
-    above (negative inside one); +inf with no hurdle around."""
-    import shapely
-
-    assert flight.mission is not None
-    hurdles = flight.mission.scenario.hurdles
-    x = flight.states[:, 0]
-    y = flight.states[:, 1]
-    clearance = np.full(len(flight), np.inf)
-    altitude = flight.altitude
+def hurdle_clearance(x: np.ndarray, y: np.ndarray, altitude: np.ndarray,
+                     hurdles: Sequence[Hurdle]) -> np.ndarray:
+    """Per sample of the track ``x``, ``y`` (m, NED) at ``altitude`` (m), the smallest horizontal
+    distance (m) to any of ``hurdles`` that the vehicle is not above (negative inside one); +inf
+    with no hurdle around."""
+    clearance = np.full(x.shape[0], np.inf)
     for hurdle in hurdles:
         polygon = hurdle.polygon()
         distance = shapely.distance(polygon.exterior, shapely.points(x, y))
@@ -150,66 +146,3 @@ def hurdle_clearance(flight: Flight) -> np.ndarray:
             signed = np.where(altitude < hurdle.height, signed, np.inf)
         clearance = np.minimum(clearance, signed)
     return clearance
-
-
-def mission_summary(flight: Flight) -> dict[str, Any]:
-    """The figures of a mission flight, as written to ``summary.json``.
-
-    Cross-track distances are measured in 3-D from the flown track to the planned legs (from the
-    start through every waypoint in order, with any detour the avoider inserted), over the whole
-    flight.
-    ``min_clearance_m`` is the smallest horizontal distance from the track to a hurdle it is not
-    above (negative if inside one), None without hurdles.
-    """
-    if flight.mission is None:
-        raise ValueError("summary() needs a mission flight (from quadpilot.fly)")
-    mission = flight.mission
-    scenario = mission.scenario
-    track = np.column_stack([flight.states[:, 0], flight.states[:, 1], flight.altitude])
-    if mission.legs:
-        cross_track = np.min([distance_to_polyline(track, np.array(leg)) for leg in mission.legs],
-                             axis=0)
-    else:
-        route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
-        cross_track = distance_to_polyline(track, route)
-    steps = np.diff(track, axis=0)
-    tilt = np.degrees(np.arccos(np.clip(np.cos(flight.states[:, 9]) * np.cos(flight.states[:, 10]),
-                                        -1.0, 1.0)))
-    saturated = flight.channels.get("saturated")
-    summary: dict[str, Any] = {
-        "scenario": scenario.name,
-        "status": flight.status,
-        "reason": flight.message or None,
-        "reached_all_waypoints": len(mission.reached_times) == len(scenario.waypoints),
-        "waypoints_reached": len(mission.reached_times),
-        "waypoints": len(scenario.waypoints),
-        "flight_time_s": float(mission.finished_at if mission.finished_at is not None
-                               else flight.t[-1]),
-        "simulated_time_s": float(flight.t[-1]),
-        "path_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
-        "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
-        "max_cross_track_m": float(cross_track.max()),
-        "max_tilt_deg": float(tilt.max()),
-        "saturated_fraction": float(np.mean(saturated > 0.5)) if saturated is not None else 0.0,
-        "collided": False,
-        "min_clearance_m": None,
-        "detections": len(mission.detections),
-        "inserted_waypoints": len(mission.inserted),
-        "reference_length_m": mission.reference_length_m,
-        "path_ratio": None,
-        "wall_time_s": mission.wall_time_s,
-    }
-    if mission.reference_length_m and mission.reached_times:
-        # the horizontal track from reaching the first waypoint to reaching the last
-        end = mission.reached_times[-1] if summary["reached_all_waypoints"] else flight.t[-1]
-        span = (flight.t >= mission.reached_times[0]) & (flight.t <= end)
-        horizontal = np.diff(track[span, :2], axis=0)
-        flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
-        summary["path_ratio"] = flown / mission.reference_length_m
-    if scenario.hurdles:
-        clearance = hurdle_clearance(flight)
-        finite_clearance = clearance[np.isfinite(clearance)]
-        if finite_clearance.size:
-            summary["min_clearance_m"] = float(finite_clearance.min())
-            summary["collided"] = bool(finite_clearance.min() < 0.0)
-    return summary

@@ -1,25 +1,135 @@
-"""Flying a scenario: the autopilot ties guidance, the compiled loop and the log together."""
+"""Flying a scenario: the autopilot ties guidance, the compiled loop and the log together, and
+the :class:`Mission` it returns owns the log and says how the mission went."""
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import os
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 import shapely
 
 from quadpilot.core import state as S
 from quadpilot.errors import FlightDiverged, InputError
-from quadpilot.flight import Flight, MissionRecord, Status
+from quadpilot.flight import Flight
 from quadpilot.guidance.avoidance import HurdleMap
-from quadpilot.guidance.waypoints import Avoider, GeometricAvoider, PaperAvoider, WaypointFollower
+from quadpilot.guidance.waypoints import (
+    Avoider,
+    Detection,
+    GeometricAvoider,
+    PaperAvoider,
+    WaypointFollower,
+)
+from quadpilot.metrics import distance_to_polyline, hurdle_clearance
 from quadpilot.scenario import Scenario, load_scenario
 from quadpilot.simulation import Simulation, step_count
 
 Progress = Callable[[float], None]
+
+MissionStatus = Literal["completed", "diverged", "time_limit", "no_route"]
+
+Point3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A flown scenario: its log and what happened.
+
+    ``status`` is ``"completed"`` (every waypoint reached), ``"time_limit"`` (the scenario's time
+    ran out), ``"no_route"`` (no way on keeps the clearance: it ended hovering) or
+    ``"diverged"`` (the numbers failed), with the reason in ``message``; in every case ``flight``
+    holds the log up to the end.
+    """
+
+    flight: Flight
+    scenario: Scenario
+    status: MissionStatus
+    message: str
+    reached_times: tuple[float, ...]  # when each waypoint was reached, s
+    finished_at: float | None  # when the last waypoint was reached, s
+    wall_time_s: float
+    detections: tuple[Detection, ...] = ()  # hurdles seen ahead
+    inserted: tuple[Point3, ...] = ()  # waypoints the avoider added
+    legs: tuple[tuple[Point3, Point3], ...] = ()  # the legs flown, with any detour
+    reference_length_m: float | None = None  # shortest safe route through the waypoints
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write the log as CSV (:meth:`Flight.to_csv`)."""
+        return self.flight.to_csv(path)
+
+    def to_parquet(self, path: str | os.PathLike[str]) -> Path:
+        """Write the log as Parquet (:meth:`Flight.to_parquet`; needs ``quadpilot[parquet]``)."""
+        return self.flight.to_parquet(path)
+
+    def to_pandas(self) -> Any:
+        """The log as a pandas DataFrame indexed by time (:meth:`Flight.to_pandas`)."""
+        return self.flight.to_pandas()
+
+    def summary(self) -> dict[str, Any]:
+        """The figures of the mission, as written to ``summary.json``.
+
+        Cross-track distances are measured in 3-D from the flown track to the planned legs (from
+        the start through every waypoint in order, with any detour the avoider inserted), over
+        the whole flight.  ``min_clearance_m`` is the smallest horizontal distance from the track
+        to a hurdle it is not above (negative if inside one), None without hurdles.
+        """
+        flight = self.flight
+        scenario = self.scenario
+        track = np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
+        if self.legs:
+            cross_track = np.min([distance_to_polyline(track, np.array(leg))
+                                  for leg in self.legs], axis=0)
+        else:
+            route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+            cross_track = distance_to_polyline(track, route)
+        steps = np.diff(track, axis=0)
+        tilt = np.degrees(np.arccos(np.clip(
+            np.cos(flight.states[:, S.ROLL]) * np.cos(flight.states[:, S.PITCH]), -1.0, 1.0)))
+        saturated = flight.channels.get("saturated")
+        summary: dict[str, Any] = {
+            "scenario": scenario.name,
+            "status": self.status,
+            "reason": self.message or None,
+            "reached_all_waypoints": len(self.reached_times) == len(scenario.waypoints),
+            "waypoints_reached": len(self.reached_times),
+            "waypoints": len(scenario.waypoints),
+            "flight_time_s": float(self.finished_at if self.finished_at is not None
+                                   else flight.t[-1]),
+            "simulated_time_s": float(flight.t[-1]),
+            "path_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
+            "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
+            "max_cross_track_m": float(cross_track.max()),
+            "max_tilt_deg": float(tilt.max()),
+            "saturated_fraction": (float(np.mean(saturated > 0.5)) if saturated is not None
+                                   else 0.0),
+            "collided": False,
+            "min_clearance_m": None,
+            "detections": len(self.detections),
+            "inserted_waypoints": len(self.inserted),
+            "reference_length_m": self.reference_length_m,
+            "path_ratio": None,
+            "wall_time_s": self.wall_time_s,
+        }
+        if self.reference_length_m and self.reached_times:
+            # the horizontal track from reaching the first waypoint to reaching the last
+            end = self.reached_times[-1] if summary["reached_all_waypoints"] else flight.t[-1]
+            span = (flight.t >= self.reached_times[0]) & (flight.t <= end)
+            horizontal = np.diff(track[span, :2], axis=0)
+            flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
+            summary["path_ratio"] = flown / self.reference_length_m
+        if scenario.hurdles:
+            clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2],
+                                         scenario.hurdles)
+            finite_clearance = clearance[np.isfinite(clearance)]
+            if finite_clearance.size:
+                summary["min_clearance_m"] = float(finite_clearance.min())
+                summary["collided"] = bool(finite_clearance.min() < 0.0)
+        return summary
 
 
 def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
@@ -46,10 +156,10 @@ def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
 
 
 def fly(scenario: Scenario | str | os.PathLike[str], *,
-        progress: Progress | None = None) -> Flight:
+        progress: Progress | None = None) -> Mission:
     """Fly ``scenario`` (a :class:`Scenario`, a built-in name or a YAML path) from its start
-    through its waypoints and return the log, whose :meth:`~quadpilot.Flight.summary` gives the
-    mission's figures.
+    through its waypoints and return the :class:`Mission`, which holds the log and whose
+    :meth:`~Mission.summary` gives the mission's figures.
 
     The flight ends hovering at the last waypoint (status ``"completed"``), at the scenario's time
     limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``) or
@@ -76,7 +186,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                                 tick=plan.guidance_steps(), avoider=avoider)
     limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
     done = 0
-    status: Status = "completed"
+    status: MissionStatus = "completed"
     message = ""
     flight: Flight | None = None
     try:
@@ -106,9 +216,8 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     if flight is None:
         flight = simulation.flight()
     detections = tuple(getattr(avoider, "detections", ()))
-    record = MissionRecord(scenario=plan, reached_times=tuple(follower.reached),
-                           finished_at=follower.finished_at,
-                           wall_time_s=time.perf_counter() - started, detections=detections,
-                           inserted=tuple(follower.inserted), legs=tuple(follower.legs),
-                           reference_length_m=reference)
-    return dataclasses.replace(flight, status=status, message=message, mission=record)
+    return Mission(flight=flight, scenario=plan, status=status, message=message,
+                   reached_times=tuple(follower.reached), finished_at=follower.finished_at,
+                   wall_time_s=time.perf_counter() - started, detections=detections,
+                   inserted=tuple(follower.inserted), legs=tuple(follower.legs),
+                   reference_length_m=reference)

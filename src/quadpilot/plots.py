@@ -6,15 +6,14 @@ import dataclasses
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from quadpilot.experiments import ATTITUDE_AXES, REFERENCE_COLUMN, UNITS, StepResult
+from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.io import atomic_write
-
-if TYPE_CHECKING:
-    from quadpilot.experiments import StepResult
-    from quadpilot.flight import Flight
+from quadpilot.mission import Mission
 
 
 def _pyplot() -> Any:
@@ -49,8 +48,6 @@ def _shade_saturation(axes: Any, t: np.ndarray, saturated: np.ndarray) -> None:
 def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     """The step response in the style of the paper's Figs. 4–8, with its figures, and the rotor
     commands below it (saturated stretches shaded)."""
-    from quadpilot.experiments import ATTITUDE_AXES, REFERENCE_COLUMN, UNITS
-
     plt = _pyplot()
     flight = result.flight
     angle = result.axis in ATTITUDE_AXES
@@ -109,28 +106,27 @@ def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
-def _thinned(flight: Flight, points: int = 4000) -> Flight:
-    """Every k-th sample of a long flight, for drawing: a line of more points than a figure has
-    pixels only costs time."""
+def _thinned(mission: Mission, points: int = 4000) -> Mission:
+    """The mission with every k-th sample of a long log, for drawing: a line of more points than
+    a figure has pixels only costs time."""
+    flight = mission.flight
     step = max(1, len(flight) // points)
     if step == 1:
-        return flight
+        return mission
     keep = np.unique(np.concatenate([np.arange(0, len(flight), step), [len(flight) - 1]]))
-    return dataclasses.replace(
+    return dataclasses.replace(mission, flight=dataclasses.replace(
         flight, t=flight.t[keep], states=flight.states[keep],
         rotor_speeds=flight.rotor_speeds[keep],
-        channels={name: values[keep] for name, values in flight.channels.items()})
+        channels={name: values[keep] for name, values in flight.channels.items()}))
 
 
-def _planned_route(flight: Flight) -> np.ndarray:
-    assert flight.mission is not None
-    scenario = flight.mission.scenario
+def _planned_route(mission: Mission) -> np.ndarray:
+    scenario = mission.scenario
     return np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
 
 
-def _draw_hurdles(axes: Any, flight: Flight) -> None:
-    assert flight.mission is not None
-    scenario = flight.mission.scenario
+def _draw_hurdles(axes: Any, mission: Mission) -> None:
+    scenario = mission.scenario
     for index, hurdle in enumerate(scenario.hurdles):
         corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
         # drawn like the tracks: y (east) across, x (north) up
@@ -141,14 +137,15 @@ def _draw_hurdles(axes: Any, flight: Flight) -> None:
                       va="center", fontsize="small")
 
 
-def plot_track(flight: Flight, path: str | os.PathLike[str]) -> Path:
+def plot_track(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """The paper's Fig. 9: the x-y track over the planned route, roll and pitch below it."""
     plt = _pyplot()
-    route = _planned_route(flight)
+    flight = mission.flight
+    route = _planned_route(mission)
     figure = plt.figure(figsize=(8, 9))
     grid = figure.add_gridspec(3, 1, height_ratios=[3, 1, 1])
     track = figure.add_subplot(grid[0])
-    _draw_hurdles(track, flight)
+    _draw_hurdles(track, mission)
     # x north is drawn up and y east to the right, as on a map
     track.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
     track.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
@@ -157,8 +154,7 @@ def plot_track(flight: Flight, path: str | os.PathLike[str]) -> Path:
     track.set_aspect("equal", adjustable="datalim")
     track.grid(alpha=0.3)
     track.legend(loc="best", fontsize="small")
-    assert flight.mission is not None
-    track.set_title(f"{flight.mission.scenario.name}: trajectory tracking ({flight.status})")
+    track.set_title(f"{mission.scenario.name}: trajectory tracking ({mission.status})")
     for row, (name, label) in enumerate((("roll", "roll"), ("pitch", "pitch")), start=1):
         axes = figure.add_subplot(grid[row])
         axes.plot(flight.t, np.degrees(flight.column(name)), lw=1.2)
@@ -170,9 +166,10 @@ def plot_track(flight: Flight, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
-def plot_time_history(flight: Flight, path: str | os.PathLike[str]) -> Path:
+def plot_time_history(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """Altitude, attitude and rotor speeds against time, with their references."""
     plt = _pyplot()
+    flight = mission.flight
     figure, (height, attitude, rotors) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     height.plot(flight.t, flight.column("altitude_ref"), "k--", lw=1, label="reference")
     height.plot(flight.t, flight.altitude, "tab:blue", lw=1.5, label="altitude")
@@ -194,14 +191,14 @@ def plot_time_history(flight: Flight, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
-def plot_3d(flight: Flight, path: str | os.PathLike[str]) -> Path:
+def plot_3d(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """A 3-D view of the flown track, the planned route and the hurdles (as prisms)."""
     plt = _pyplot()
-    route = _planned_route(flight)
+    flight = mission.flight
+    route = _planned_route(mission)
     figure = plt.figure(figsize=(8, 7))
     axes = figure.add_subplot(projection="3d")
-    assert flight.mission is not None
-    scenario = flight.mission.scenario
+    scenario = mission.scenario
     top = max(float(flight.altitude.max()), float(route[:, 2].max())) + 2.0
     for hurdle in scenario.hurdles:
         corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
@@ -222,18 +219,15 @@ def plot_3d(flight: Flight, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
-def plot_avoidance(flight: Flight, path: str | os.PathLike[str]) -> Path:
+def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """The paper's Fig. 10: the x-y track, the hurdles and their outlines grown by the clearance,
     the planned route, where hurdles were detected and the waypoints the avoider inserted."""
-    from quadpilot.guidance.avoidance import HurdleMap
-
     plt = _pyplot()
-    assert flight.mission is not None
-    mission = flight.mission
+    flight = mission.flight
     scenario = mission.scenario
-    route = _planned_route(flight)
+    route = _planned_route(mission)
     figure, axes = plt.subplots(figsize=(8, 8))
-    _draw_hurdles(axes, flight)
+    _draw_hurdles(axes, mission)
     for index, grown in enumerate(HurdleMap(scenario).grown):
         x, y = grown.exterior.xy
         axes.plot(y, x, color="tab:red", lw=0.9, ls=":",
@@ -257,7 +251,7 @@ def plot_avoidance(flight: Flight, path: str | os.PathLike[str]) -> Path:
     axes.set_aspect("equal", adjustable="datalim")
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")
-    summary = flight.summary()
+    summary = mission.summary()
     clearance = summary["min_clearance_m"]
     shown = "n/a" if clearance is None else f"{clearance:.2f} m"
     axes.set_title(f"{scenario.name}: hurdle avoidance ({scenario.avoidance.method}), "
@@ -269,13 +263,14 @@ def plot_avoidance(flight: Flight, path: str | os.PathLike[str]) -> Path:
 MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
 
 
-def mission_figures(flight: Flight, folder: Path) -> list[Path]:
+def mission_figures(mission: Mission, folder: str | os.PathLike[str]) -> list[Path]:
     """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
     and avoidance.png (Fig. 10) when the scenario has hurdles."""
-    thin = _thinned(flight)
+    folder = Path(folder)
+    thin = _thinned(mission)
     paths = [draw(thin, folder / name) for name, draw in MISSION_FIGURES.items()]
-    if flight.mission is not None and flight.mission.scenario.hurdles:
-        paths.append(plot_avoidance(flight, folder / "avoidance.png"))
+    if mission.scenario.hurdles:
+        paths.append(plot_avoidance(mission, folder / "avoidance.png"))
     return paths
 
 

@@ -7,8 +7,7 @@ from pathlib import Path
 
 from quadpilot.control import Controller
 from quadpilot.experiments import Axis, StepResult, step_experiment
-from quadpilot.flight import Flight
-from quadpilot.mission import fly
+from quadpilot.mission import Mission, fly
 from quadpilot.plots import plot_avoidance, plot_step, plot_track
 from quadpilot.scenario import load_scenario
 
@@ -31,8 +30,8 @@ def _step_row(figure: int, result: StepResult, claim: str) -> str:
             f"{info.steady_state_error:.2g} {unit} | {claim} |")
 
 
-def _mission_line(label: str, flight: Flight) -> str:
-    s = flight.summary()
+def _mission_line(label: str, mission: Mission) -> str:
+    s = mission.summary()
     clearance = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.2f} m"
     ratio = "—" if s["path_ratio"] is None else f"{s['path_ratio']:.3f}"
     return (f"| {label} | {s['waypoints_reached']} of {s['waypoints']} | "
