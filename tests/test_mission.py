@@ -27,18 +27,20 @@ def test_paper_square_is_flown_as_the_paper_claims(square: qp.Mission) -> None:
     summary = square.summary()
     assert summary["status"] == "completed"
     assert summary["reached_all_waypoints"] and summary["waypoints_reached"] == 5
-    assert summary["rms_cross_track_m"] <= 0.10
+    # measured: RMS 0.71 mm, max 5.0 mm (at the corners, where the legs join)
+    assert summary["rms_cross_track_m"] <= 0.002
+    assert summary["max_cross_track_m"] <= 0.01
     scenario = qp.load_scenario("paper-square")
     route = np.array([scenario.start, *scenario.waypoints])
     flight = square.flight
     track = np.column_stack([flight.states[:, 0], flight.states[:, 1], flight.altitude])
     corners = np.min(np.linalg.norm(track[:, None, :2] - route[None, 1:, :2], axis=2), axis=1)
     away = corners > 2.0
-    assert distance_to_polyline(track[away], route).max() <= 0.5
+    assert distance_to_polyline(track[away], route).max() <= 0.005  # measured 1.9 mm
     # it ends hovering at the last waypoint
-    assert np.linalg.norm(track[-1] - route[-1]) < 0.1
-    assert np.linalg.norm(square.flight.states[-1, 3:6]) < 0.01
-    assert square.flight.t[-1] == pytest.approx(summary["flight_time_s"] + 2.0)  # the final hover
+    assert np.linalg.norm(track[-1] - route[-1]) < 0.002  # measured 0.90 mm
+    assert np.linalg.norm(flight.states[-1, 3:6]) < 0.005  # measured 2.5 mm/s
+    assert flight.t[-1] == pytest.approx(summary["flight_time_s"] + 2.0)  # the final hover
 
 
 def test_summary_fields(square: qp.Mission) -> None:
