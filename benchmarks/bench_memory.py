@@ -2,12 +2,16 @@
 
     python benchmarks/bench_memory.py             # one hour of hover, logged at 10 Hz
     python benchmarks/bench_memory.py --minutes 10
+    python benchmarks/bench_memory.py --mission   # the same through quadpilot.fly
 
 Flies a hover at 10 m for the given time (default: one hour) with the paper's controller at
-dt = 1 ms, keeping one log row every 100 steps (10 Hz) while flying, and prints the log's rows,
-the peak of the memory Python allocated while flying (tracemalloc) and the peak resident size
-of the whole process (ru_maxrss: the interpreter, numpy, numba and the compiled code included).
-A number, never pass/fail; the bar is 400 MB for the hour.
+dt = 1 ms, keeping one log row every 100 steps (10 Hz) while flying: with ``--mission`` as a
+scenario (one waypoint at 10 m, ``final_hover`` the whole time, ``simulation.log_rate: 10``)
+through the guidance loop, its summary and ``flight.csv``; otherwise through
+:class:`quadpilot.Simulation` directly.  Prints the log's rows, the peak of the memory Python
+allocated while flying (tracemalloc) and the peak resident size of the whole process
+(ru_maxrss: the interpreter, numpy, numba and the compiled code included).  A number, never
+pass/fail; the bar is 400 MB for the hour.
 """
 
 from __future__ import annotations
@@ -15,8 +19,10 @@ from __future__ import annotations
 import argparse
 import resource
 import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
@@ -36,6 +42,8 @@ def peak_rss_mb() -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=60.0, help="hover time (default 60)")
+    parser.add_argument("--mission", action="store_true",
+                        help="fly it as a scenario through quadpilot.fly, with its summary and CSV")
     args = parser.parse_args()
     seconds = args.minutes * 60.0
     vehicle = qp.Vehicle.preset("luukkonen2011")
@@ -46,19 +54,36 @@ def main() -> None:
 
     tracemalloc.start()
     started = time.perf_counter()
-    simulation = qp.Simulation(vehicle, state0, dt=DT, log_every=LOG_EVERY)
-    flown = 0.0
-    while flown < seconds:
-        block = min(BLOCK, seconds - flown)
-        simulation.run([0.0, 0.0, 10.0, 0.0], block)
-        flown += block
-    flight = simulation.flight()
+    if args.mission:
+        scenario = qp.Scenario.model_validate({
+            "name": "long-hover", "start": [0.0, 0.0, 10.0], "waypoints": [[0.0, 0.0, 10.0]],
+            "guidance": {"final_hover": seconds},
+            "simulation": {"dt": DT, "time_limit": seconds + 60.0,
+                           "log_rate": 1.0 / (LOG_EVERY * DT)},
+        })
+        mission = qp.fly(scenario)
+        flight = mission.flight
+        summary = mission.summary()
+        with tempfile.TemporaryDirectory() as scratch:
+            mission.to_csv(Path(scratch) / "flight.csv")
+        seconds = float(flight.t[-1])
+        print(f"mission {mission.status}, summary: max tilt {summary['max_tilt_deg']:.3g}°, "
+              f"saturated {summary['saturated_fraction']:.3g}")
+    else:
+        simulation = qp.Simulation(vehicle, state0, dt=DT, log_every=LOG_EVERY)
+        flown = 0.0
+        while flown < seconds:
+            block = min(BLOCK, seconds - flown)
+            simulation.run([0.0, 0.0, 10.0, 0.0], block)
+            flown += block
+        flight = simulation.flight()
     wall = time.perf_counter() - started
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
 
     steps = round(seconds / DT)
-    print(f"hover of {seconds:g} s at dt = {DT * 1e3:g} ms, logged every {LOG_EVERY} steps: "
+    how = "mission" if args.mission else "Simulation"
+    print(f"{how}: hover of {seconds:g} s at dt = {DT * 1e3:g} ms, logged every {LOG_EVERY} steps: "
           f"{len(flight):,} rows for {steps:,} steps, {wall:.1f} s wall")
     print(f"peak allocated while flying (tracemalloc): {traced / 1e6:8.1f} MB")
     print(f"peak resident size of the process (ru_maxrss): {peak_rss_mb():8.1f} MB "

@@ -159,3 +159,44 @@ def test_the_memory_benchmark_runs() -> None:
     assert result.returncode == 0, result.stderr
     assert "301 rows for 30,000 steps" in result.stdout
     assert "ru_maxrss" in result.stdout and "tracemalloc" in result.stdout
+
+
+def _scenario(name: str, **simulation: object) -> qp.Scenario:
+    plan = qp.load_scenario(name)
+    settings = plan.simulation.model_copy(update=simulation)
+    return plan.model_copy(update={"simulation": settings})
+
+
+def test_a_mission_logged_at_ten_hertz_reports_what_the_whole_flight_did() -> None:
+    full = qp.fly("paper-hurdle")
+    sparse = qp.fly(_scenario("paper-hurdle", log_rate=10.0))
+    steps = round(full.flight.t[-1] / 0.001)
+    assert len(full.flight) == steps + 1
+    assert len(sparse.flight) == math.ceil(steps / 100) + 1
+    np.testing.assert_array_equal(sparse.flight.states[:-1], full.flight.states[:-1:100])
+    np.testing.assert_array_equal(sparse.flight.states[-1], full.flight.states[-1])
+    whole, thin = full.summary(), sparse.summary()
+    for name in ("max_tilt_deg", "saturated_fraction", "min_clearance_m", "collided", "status",
+                 "waypoints_reached", "simulated_time_s", "flight_time_s"):
+        assert thin[name] == whole[name], name
+    assert sparse.flight.aggregates == full.flight.aggregates
+
+
+def test_the_clearance_measured_in_flight_is_the_logs(tmp_path: Path) -> None:
+    import dataclasses
+
+    flown = qp.fly(_scenario("paper-hurdle"))
+    from_log = dataclasses.replace(flown, min_clearance_m=None)
+    assert flown.min_clearance_m is not None
+    assert flown.summary()["min_clearance_m"] == from_log.summary()["min_clearance_m"]
+    assert flown.summary()["max_tilt_deg"] == pytest.approx(
+        dataclasses.replace(flown, flight=dataclasses.replace(flown.flight, aggregates={}))
+        .summary()["max_tilt_deg"], rel=1e-12)
+
+
+@pytest.mark.parametrize("rate", [3.0, 2000.0])
+def test_a_log_rate_must_be_a_whole_number_of_steps(tmp_path: Path, rate: float) -> None:
+    path = tmp_path / "mission.yaml"
+    path.write_text(f"waypoints: [[0, 0, 5]]\nsimulation: {{log_rate: {rate}}}\n")
+    with pytest.raises(qp.InputError, match=r"simulation.log_rate.*whole number"):
+        qp.load_scenario(path)

@@ -4,9 +4,10 @@ the :class:`Mission` it returns owns the log and says how the mission went."""
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -26,7 +27,7 @@ from quadpilot.guidance.waypoints import (
     WaypointFollower,
 )
 from quadpilot.metrics import distance_to_polyline, hurdle_clearance
-from quadpilot.scenario import Scenario, load_scenario
+from quadpilot.scenario import Hurdle, Scenario, load_scenario
 from quadpilot.simulation import Simulation, step_count
 
 Progress = Callable[[float], None]
@@ -57,6 +58,7 @@ class Mission:
     inserted: tuple[Point3, ...] = ()  # waypoints the avoider added
     legs: tuple[tuple[Point3, Point3], ...] = ()  # the legs flown, with any detour
     reference_length_m: float | None = None  # shortest safe route through the waypoints
+    min_clearance_m: float | None = None  # to the hurdles, over every step flown, logged or not
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as CSV (:meth:`Flight.to_csv`)."""
@@ -76,7 +78,9 @@ class Mission:
         Cross-track distances are measured in 3-D from the flown track to the planned legs (from
         the start through every waypoint in order, with any detour the avoider inserted), over
         the whole flight.  ``min_clearance_m`` is the smallest horizontal distance from the track
-        to a hurdle it is not above (negative if inside one), None without hurdles.
+        to a hurdle it is not above (negative if inside one), None without hurdles.  It, the
+        largest tilt and the saturated fraction count every step flown, however sparse the log
+        (``simulation.log_rate``); the other figures are measured on the logged rows.
         """
         flight = self.flight
         scenario = self.scenario
@@ -88,9 +92,16 @@ class Mission:
             route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
             cross_track = distance_to_polyline(track, route)
         steps = np.diff(track, axis=0)
-        tilt = np.degrees(np.arccos(np.clip(
-            np.cos(flight.states[:, S.ROLL]) * np.cos(flight.states[:, S.PITCH]), -1.0, 1.0)))
-        saturated = flight.channels.get("saturated")
+        if flight.aggregates:  # over every step, not only the logged rows
+            max_tilt = flight.aggregates["max_tilt_deg"]
+            saturated_fraction = flight.aggregates["saturated_fraction"]
+        else:
+            max_tilt = float(np.degrees(np.arccos(np.clip(
+                np.cos(flight.states[:, S.ROLL]) * np.cos(flight.states[:, S.PITCH]), -1.0,
+                1.0))).max())
+            saturated = flight.channels.get("saturated")
+            saturated_fraction = (float(np.mean(saturated > 0.5)) if saturated is not None
+                                  else 0.0)
         summary: dict[str, Any] = {
             "scenario": scenario.name,
             "status": self.status,
@@ -104,9 +115,8 @@ class Mission:
             "path_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
             "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
             "max_cross_track_m": float(cross_track.max()),
-            "max_tilt_deg": float(tilt.max()),
-            "saturated_fraction": (float(np.mean(saturated > 0.5)) if saturated is not None
-                                   else 0.0),
+            "max_tilt_deg": max_tilt,
+            "saturated_fraction": saturated_fraction,
             "collided": False,
             "min_clearance_m": None,
             "detections": len(self.detections),
@@ -123,13 +133,54 @@ class Mission:
             flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
             summary["path_ratio"] = flown / self.reference_length_m
         if scenario.hurdles:
-            clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2],
-                                         scenario.hurdles)
-            finite_clearance = clearance[np.isfinite(clearance)]
-            if finite_clearance.size:
-                summary["min_clearance_m"] = float(finite_clearance.min())
-                summary["collided"] = bool(finite_clearance.min() < 0.0)
+            nearest = self.min_clearance_m
+            if nearest is None:  # not measured in flight: from the log
+                clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2],
+                                             scenario.hurdles)
+                finite_clearance = clearance[np.isfinite(clearance)]
+                nearest = float(finite_clearance.min()) if finite_clearance.size else None
+            if nearest is not None:
+                summary["min_clearance_m"] = nearest
+                summary["collided"] = nearest < 0.0
         return summary
+
+
+class ClearanceWatch:
+    """The smallest clearance to ``hurdles`` over every position it is given, measured a chunk
+    at a time: guidance feeds it each block's track, so that no step is missed whatever the log
+    keeps, and its memory stays bounded."""
+
+    CHUNK = 8192
+
+    def __init__(self, hurdles: Sequence[Hurdle]) -> None:
+        self._hurdles = hurdles
+        self._buffer = np.empty((self.CHUNK, 3))
+        self._rows = 0
+        self._nearest = math.inf
+
+    def add(self, positions: np.ndarray) -> None:
+        """Count ``positions`` ((n, 3) rows of ``[x, y, altitude]``, m)."""
+        while len(positions):
+            take = min(len(positions), self.CHUNK - self._rows)
+            self._buffer[self._rows : self._rows + take] = positions[:take]
+            self._rows += take
+            positions = positions[take:]
+            if self._rows == self.CHUNK:
+                self._measure()
+
+    def _measure(self) -> None:
+        points = self._buffer[: self._rows]
+        clearance = hurdle_clearance(points[:, 0], points[:, 1], points[:, 2], self._hurdles)
+        finite = clearance[np.isfinite(clearance)]
+        if finite.size:
+            self._nearest = min(self._nearest, float(finite.min()))
+        self._rows = 0
+
+    def nearest(self) -> float | None:
+        """The smallest clearance so far, m (None if no hurdle was ever beside the track)."""
+        if self._rows:
+            self._measure()
+        return self._nearest if math.isfinite(self._nearest) else None
 
 
 def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
@@ -181,7 +232,11 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     state0 = np.zeros(S.RIGID_BODY_SIZE)
     state0[S.X], state0[S.Y], state0[S.Z] = plan.start[0], plan.start[1], -plan.start[2]
     simulation = Simulation(plan.build_vehicle(), state0, controller=plan.build_controller(),
-                            environment=plan.environment, dt=plan.simulation.dt)
+                            environment=plan.environment, dt=plan.simulation.dt,
+                            log_every=plan.log_steps())
+    watch = ClearanceWatch(plan.hurdles) if plan.hurdles else None
+    if watch is not None:
+        watch.add(np.array([plan.start], dtype=np.float64))
     follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
                                 tick=plan.guidance_steps(), avoider=avoider)
     limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
@@ -202,11 +257,15 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                            f"{len(follower.reached)} of {len(plan.waypoints)} waypoints reached")
                 break
             steps = min(decision.steps, limit - done)
-            simulation.run_leg(decision.leg, decision.since_start, steps)
+            track = simulation.run_leg(decision.leg, decision.since_start, steps)
+            if watch is not None:
+                watch.add(track[1:])  # its first row is the last of the block before
             done += steps
             if progress is not None:
                 progress(simulation.time)
     except FlightDiverged as error:
+        if watch is not None:
+            watch.add(simulation.block_track[1:])  # the failed block's good steps
         status = "diverged"
         message = str(error)
         flight = error.flight
@@ -220,4 +279,5 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                    reached_times=tuple(follower.reached), finished_at=follower.finished_at,
                    wall_time_s=time.perf_counter() - started, detections=detections,
                    inserted=tuple(follower.inserted), legs=tuple(follower.legs),
-                   reference_length_m=reference)
+                   reference_length_m=reference,
+                   min_clearance_m=None if watch is None else watch.nearest())

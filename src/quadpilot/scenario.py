@@ -106,6 +106,9 @@ class SimulationSettings(_Section):
 
     dt: Positive = Field(default=0.001, description="integration step, s")
     time_limit: Positive = Field(default=300.0, description="the flight stops here, s")
+    log_rate: Positive | None = Field(
+        default=None, description="rows of the log per second, Hz, a whole number of steps "
+        "apart (default: every step); the summary still counts every step")
 
     @model_validator(mode="after")
     def _step_fits(self) -> SimulationSettings:
@@ -180,6 +183,13 @@ class Scenario(_Section):
             problems.append(_error(("guidance", "rate"), f"{self.guidance.rate} Hz is faster "
                                    f"than the simulation step ({1.0 / self.simulation.dt:g} Hz)",
                                    self.guidance.rate))
+        log_rate = self.simulation.log_rate
+        if log_rate is not None:
+            log_steps = 1.0 / (log_rate * self.simulation.dt)
+            if log_steps < 1.0 - 1e-9 or abs(log_steps - round(log_steps)) > 1e-6 * log_steps:
+                problems.append(_error(
+                    ("simulation", "log_rate"), f"{log_rate:g} Hz is not the step rate "
+                    f"({1.0 / self.simulation.dt:g} Hz) divided by a whole number", log_rate))
         if problems:
             raise pydantic.ValidationError.from_exception_data("Scenario", problems)
         return self
@@ -199,6 +209,12 @@ class Scenario(_Section):
     def guidance_steps(self) -> int:
         """Simulation steps per guidance decision."""
         return max(1, round(1.0 / (self.guidance.rate * self.simulation.dt)))
+
+    def log_steps(self) -> int:
+        """Simulation steps per row of the log (``simulation.log_rate``; 1: every step)."""
+        if self.simulation.log_rate is None:
+            return 1
+        return max(1, round(1.0 / (self.simulation.log_rate * self.simulation.dt)))
 
     def to_yaml(self) -> str:
         """The scenario as YAML text that loads back to an equal scenario."""
