@@ -1,4 +1,4 @@
-"""The cascade PD controller and the saturating mixer, compiled (ARCHITECTURE §2).
+"""The cascade PD controller and the saturating mixer, compiled (docs/control.md).
 
 Outer loop: position and altitude errors → desired roll and pitch (through the current yaw) and
 total thrust u1.  Inner loop: attitude errors → torques u2, u3, u4.  Every derivative term acts on

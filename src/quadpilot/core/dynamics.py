@@ -1,4 +1,4 @@
-"""The 6-DOF rigid-body model of ARCHITECTURE §1 (paper eqs. 2–8) and the rotor model around it.
+"""The 6-DOF rigid-body model of docs/model.md (paper eqs. 2–8) and the rotor model around it.
 
 Frames: inertial NED (x north, y east, z down), body FRD (x forward, y right, z down).  The state
 is described in :mod:`quadpilot.core.state`.  Everything here works on plain floats and
