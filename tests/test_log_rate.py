@@ -175,6 +175,7 @@ def test_a_mission_logged_at_ten_hertz_reports_what_the_whole_flight_did() -> No
     assert len(sparse.flight) == math.ceil(steps / 100) + 1
     np.testing.assert_array_equal(sparse.flight.states[:-1], full.flight.states[:-1:100])
     np.testing.assert_array_equal(sparse.flight.states[-1], full.flight.states[-1])
+    assert full.min_clearance_m is None and sparse.min_clearance_m is not None
     whole, thin = full.summary(), sparse.summary()
     for name in ("max_tilt_deg", "saturated_fraction", "min_clearance_m", "collided", "status",
                  "waypoints_reached", "simulated_time_s", "flight_time_s"):
@@ -182,16 +183,16 @@ def test_a_mission_logged_at_ten_hertz_reports_what_the_whole_flight_did() -> No
     assert sparse.flight.aggregates == full.flight.aggregates
 
 
-def test_the_clearance_measured_in_flight_is_the_logs(tmp_path: Path) -> None:
+def test_a_full_log_is_measured_after_the_flight() -> None:
     import dataclasses
 
-    flown = qp.fly(_scenario("paper-hurdle"))
-    from_log = dataclasses.replace(flown, min_clearance_m=None)
-    assert flown.min_clearance_m is not None
-    assert flown.summary()["min_clearance_m"] == from_log.summary()["min_clearance_m"]
-    assert flown.summary()["max_tilt_deg"] == pytest.approx(
-        dataclasses.replace(flown, flight=dataclasses.replace(flown.flight, aggregates={}))
-        .summary()["max_tilt_deg"], rel=1e-12)
+    flown = qp.fly("paper-hurdle")
+    assert flown.min_clearance_m is None  # the summary measures it on the log
+    assert flown.summary()["min_clearance_m"] > 0.8
+    without = dataclasses.replace(flown, flight=dataclasses.replace(flown.flight, aggregates={}))
+    assert flown.summary()["max_tilt_deg"] == pytest.approx(without.summary()["max_tilt_deg"],
+                                                            rel=1e-12)
+    assert flown.summary()["saturated_fraction"] == without.summary()["saturated_fraction"]
 
 
 @pytest.mark.parametrize("rate", [3.0, 2000.0])

@@ -58,7 +58,8 @@ class Mission:
     inserted: tuple[Point3, ...] = ()  # waypoints the avoider added
     legs: tuple[tuple[Point3, Point3], ...] = ()  # the legs flown, with any detour
     reference_length_m: float | None = None  # shortest safe route through the waypoints
-    min_clearance_m: float | None = None  # to the hurdles, over every step flown, logged or not
+    # to the hurdles, over every step flown, measured in flight when the log skips steps
+    min_clearance_m: float | None = None
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as CSV (:meth:`Flight.to_csv`)."""
@@ -234,7 +235,8 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     simulation = Simulation(plan.build_vehicle(), state0, controller=plan.build_controller(),
                             environment=plan.environment, dt=plan.simulation.dt,
                             log_every=plan.log_steps())
-    watch = ClearanceWatch(plan.hurdles) if plan.hurdles else None
+    # a full log has every step: the summary measures the clearance on it, after the flight
+    watch = ClearanceWatch(plan.hurdles) if plan.hurdles and plan.log_steps() > 1 else None
     if watch is not None:
         watch.add(np.array([plan.start], dtype=np.float64))
     follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
