@@ -29,6 +29,7 @@ def _fly_one(
     reference = np.empty(6)
     command_inputs = np.empty(4)
     command_rotors = np.empty(4)
+    counts = aggregates[vehicle]
     for k in range(size):
         current[k] = state0[k]
     done = 0
@@ -39,7 +40,7 @@ def _fly_one(
         flag = control(current, setpoint, mode, params, gains,
                        memory.copy() if last else memory, reference, command_inputs,
                        command_rotors)
-        note_sample(current, flag, aggregates[vehicle])
+        note_sample(current, flag, counts)
         if i % every == 0 or last:
             row = i // every if not last else states.shape[1] - 1
             for k in range(size):
