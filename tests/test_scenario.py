@@ -30,25 +30,33 @@ BAD_FILES = [
     ("only a comment", "# nothing here\n", None, "empty"),
     ("a list at top level", "- [0, 0, 10]\n", None, "top level must be a mapping"),
     ("a string at top level", "hello\n", None, "top level must be a mapping"),
-    ("unknown key", GOOD + "wind: 3\n", "wind", "Extra inputs are not permitted"),
-    ("unknown nested key", GOOD + "guidance: {speed: 2}\n", "guidance.speed", "Extra inputs"),
-    ("missing waypoints", "name: x\n", "waypoints", "Field required"),
-    ("no waypoints", "waypoints: []\n", "waypoints", "at least 1 item"),
+    ("unknown key", GOOD + "wind: 3\n", "wind", "unknown field"),
+    ("unknown nested key", GOOD + "guidance: {speed: 2}\n", "guidance.speed", "unknown field"),
+    ("missing waypoints", "name: x\n", "waypoints", "required, but missing"),
+    ("no waypoints", "waypoints: []\n", "waypoints", "must have at least 1 item, not 0"),
     ("a waypoint of two numbers", "waypoints: [[0, 0]]\n", "waypoints.0",
      "expected [x, y, altitude], 3 numbers, got 2"),
-    ("a string for a number", "waypoints: [[0, '5', 10]]\n", "waypoints.0.1", "valid number"),
-    ("a bool for a number", "waypoints: [[0, true, 10]]\n", "waypoints.0.1", "valid number"),
-    ("NaN", "waypoints: [[0, .nan, 10]]\n", "waypoints.0.1", "finite number"),
-    ("infinity", "waypoints: [[0, 0, .inf]]\n", "waypoints.0.2", "finite number"),
+    ("a string for a number", "waypoints: [[0, '5', 10]]\n", "waypoints.0.1",
+     "must be a number, not '5'"),
+    ("a bool for a number", "waypoints: [[0, true, 10]]\n", "waypoints.0.1",
+     "must be a number, not true (an unquoted true or false is read as a boolean"),
+    ("a list for a number", "waypoints: [[0, [1], 10]]\n", "waypoints.0.1",
+     "must be a number, not [1]"),
+    ("NaN", "waypoints: [[0, .nan, 10]]\n", "waypoints.0.1", "must be a finite number, not nan"),
+    ("infinity", "waypoints: [[0, 0, .inf]]\n", "waypoints.0.2", "must be a finite number"),
     ("negative altitude", "waypoints: [[0, 0, -1]]\n", "waypoints.0.2", "must not be negative"),
     ("negative start altitude", GOOD + "start: [0, 0, -2]\n", "start.2", "must not be negative"),
     ("negative cruise speed", GOOD + "guidance: {cruise_speed: -2}\n", "guidance.cruise_speed",
-     "greater than 0"),
-    ("zero dt", GOOD + "simulation: {dt: 0}\n", "simulation.dt", "greater than 0"),
+     "must be greater than 0, not -2"),
+    ("zero dt", GOOD + "simulation: {dt: 0}\n", "simulation.dt", "must be greater than 0, not 0"),
+    ("a section that is not a mapping", GOOD + "guidance: 3\n", "guidance",
+     "must be a mapping of fields, not 3"),
+    ("a bool for a name", GOOD.replace("name: test", "name: true"), "name",
+     "must be text, not true (an unquoted true or false is read as a boolean: quote it"),
     ("dt over the time limit", GOOD + "simulation: {dt: 5, time_limit: 1}\n", "simulation",
      "larger than time_limit"),
     ("polygon of two vertices", GOOD + "hurdles: [{vertices: [[1, 1], [2, 2]]}]\n",
-     "hurdles.0.vertices", "at least 3 items"),
+     "hurdles.0.vertices", "must have at least 3 items, not 2"),
     ("self-crossing polygon",
      GOOD + "hurdles: [{vertices: [[5, -1], [7, 1], [7, -1], [5, 1]]}]\n",
      "hurdles.0.vertices", "not simple"),
@@ -60,20 +68,39 @@ BAD_FILES = [
     ("unknown vehicle preset", GOOD + "vehicle: x500\n", "vehicle",
      "unknown vehicle preset 'x500'"),
     ("impossible vehicle override", GOOD + "vehicle: {preset: crazyflie2, mass: 0}\n",
-     "vehicle", "mass: Input should be greater than 0"),
+     "vehicle.mass", "must be greater than 0, not 0"),
+    ("unknown vehicle field", GOOD + "vehicle: {wingspan: 1}\n", "vehicle.wingspan",
+     "unknown field"),
+    ("unknown preset in a vehicle mapping", GOOD + "vehicle: {preset: x500}\n",
+     "vehicle.preset", "unknown vehicle preset 'x500'"),
+    ("a number for the vehicle", GOOD + "vehicle: 5\n", "vehicle",
+     "must be a preset name or a mapping of vehicle fields, not 5"),
     ("unknown controller preset", GOOD + "controller: {preset: lqr}\n", "controller",
      "unknown controller preset 'lqr'"),
     ("bad controller gain", GOOD + "controller: {attitude: {roll: {kp: -1, kd: 0.4}}}\n",
-     "controller", "attitude.roll.kp"),
+     None, "attitude.roll.kp: must be greater than or equal to 0, not -1"),
     ("unknown avoidance method", GOOD + "avoidance: {method: magic}\n", "avoidance.method",
-     "'geometric', 'paper' or 'off'"),
+     "must be 'geometric', 'paper' or 'off', not 'magic'"),
+    ("a boolean avoidance method", GOOD + "avoidance: {method: false}\n", "avoidance.method",
+     "must be 'geometric', 'paper' or 'off', not false (an unquoted true or false is read as a "
+     "boolean: quote it"),
     ("unknown atmosphere", GOOD + "environment: {atmosphere: isa}\n",
-     "environment.atmosphere", "'coesa76' or 'none'"),
+     "environment.atmosphere", "must be 'coesa76' or 'none', not 'isa'"),
     ("a key given twice", "waypoints: [[0, 0, 10]]\nwaypoints: [[1, 1, 10]]\n", None,
      "appears twice"),
     ("guidance faster than the loop", GOOD + "guidance: {rate: 5000}\n", "guidance.rate",
      "faster than the simulation step"),
+    ("acceleration beyond the tilt limit", GOOD + "guidance: {acceleration: 10}\n",
+     "guidance.acceleration", "10 m/s² is more than the tilt limit can give: "
+     "controller.position.max_tilt = 30° allows at most g·tan(30°) = 5.66 m/s²"),
+    ("acceleration beyond a lower tilt limit",
+     GOOD + "guidance: {acceleration: 2}\ncontroller: {position: {max_tilt: 0.1}}\n",
+     "guidance.acceleration", "allows at most g·tan(5.73°) = 0.984 m/s²"),
 ]
+
+# pydantic's own wording, and the second path style ("vehicle: mass: ..."), that no message shows
+RAW_WORDING = ("Input should", "Extra inputs", "Field required", "Value error", "after validation",
+               "dict[str,any]", "vehicle.str", "vehicle: mass")
 
 
 @pytest.mark.parametrize(("case", "text", "field", "words"), BAD_FILES,
@@ -91,6 +118,7 @@ def test_bad_files_give_one_line_naming_file_field_and_problem(
     if field is not None:
         assert f" {field}: " in message, message
     assert words in message, message
+    assert not any(raw in message for raw in RAW_WORDING), message
 
 
 def test_at_least_twenty_kinds_of_bad_file() -> None:
@@ -208,3 +236,40 @@ def test_random_text_never_crashes_the_loader(text: str) -> None:
         parse_scenario(text, "random.yaml")
     except qp.InputError as error:
         assert "\n" not in str(error)
+
+
+@pytest.mark.parametrize("word", ["off", "on", "yes", "no", "y", "n", "Off", "NO"])
+def test_yaml_1_1_booleans_are_words(word: str) -> None:
+    """An unquoted off/on/yes/no is the word (YAML 1.2), so `method: off` needs no quotes."""
+    scenario = parse_scenario(GOOD.replace("name: test", f"name: {word}"), "words.yaml")
+    assert scenario.name == word
+    assert parse_scenario(scenario.to_yaml(), "dumped") == scenario
+
+
+def test_avoidance_off_unquoted() -> None:
+    scenario = parse_scenario(GOOD + "avoidance: {method: off}\n", "off.yaml")
+    assert scenario.avoidance.method == "off"
+    assert parse_scenario(scenario.to_yaml(), "dumped") == scenario
+
+
+def test_numbers_with_an_exponent_are_numbers() -> None:
+    """YAML 1.1 wants a dot in a float (``1e3`` would be text); 1.2 does not."""
+    scenario = parse_scenario(GOOD + "guidance: {cruise_speed: 2e0, acceleration: 5E-1}\n", "e")
+    assert scenario.guidance.cruise_speed == 2.0 and scenario.guidance.acceleration == 0.5
+    named = qp.Scenario.model_validate({"name": "1e3", "waypoints": [[0, 0, 1]]})
+    assert parse_scenario(named.to_yaml(), "dumped").name == "1e3"  # the text stays text
+
+
+def test_a_file_without_a_name_is_named_by_its_stem(tmp_path: Path) -> None:
+    path = tmp_path / "my-route.yaml"
+    path.write_text("waypoints: [[0, 0, 10]]\n", encoding="utf-8")
+    assert qp.load_scenario(path).name == "my-route"
+    path.write_text("name: given\nwaypoints: [[0, 0, 10]]\n", encoding="utf-8")
+    assert qp.load_scenario(path).name == "given"
+    assert parse_scenario("waypoints: [[0, 0, 10]]\n", "text").name == "scenario"
+
+
+def test_the_tilt_limit_allows_the_acceleration_it_can_give() -> None:
+    assert parse_scenario(GOOD + "guidance: {acceleration: 5.6}\n", "x").guidance.acceleration == 5.6
+    steep = GOOD + "guidance: {acceleration: 10}\ncontroller: {position: {max_tilt: 0.9}}\n"
+    assert parse_scenario(steep, "x").guidance.acceleration == 10.0  # g·tan(0.9) = 12.4 m/s²

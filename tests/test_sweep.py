@@ -98,8 +98,8 @@ def test_impossible_draws_are_recorded_and_do_not_stop_the_sweep(tmp_path: Path)
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("scenario: paper-square\n", "runs: Field required"),
-        ("scenario: paper-square\nruns: 2\nwind: 1\n", "wind: Extra inputs"),
+        ("scenario: paper-square\n", "runs: required, but missing"),
+        ("scenario: paper-square\nruns: 2\nwind: 1\n", "wind: unknown field"),
         ("scenario: paper-square\nruns: 2\nvary: {guidance.speed: {choice: [1]}}\n",
          "path 'guidance.speed' is not a scenario field"),
         ("scenario: paper-square\nruns: 2\nvary: {waypoints.9.0: {choice: [1]}}\n",

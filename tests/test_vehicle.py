@@ -70,12 +70,12 @@ BAD_VEHICLES = [
     ({"thrust_coefficient": 0.0}, "thrust_coefficient", "greater than 0"),
     ({"inertia": (4.8e-3, -1.0, 8.8e-3)}, "inertia.1", "greater than 0"),
     ({"inertia": (1e-3, 1e-3, 8.8e-3)}, "inertia", "not a rigid body"),
-    ({"inertia": (1e-3, 1e-3)}, "inertia", "Field required"),
+    ({"inertia": (1e-3, 1e-3)}, "inertia", "required, but missing"),
     ({"rotor_speed_min": 900.0, "rotor_speed_max": 800.0}, "rotor_speed_min", "above"),
     ({"rotor_speed_min": -1.0}, "rotor_speed_min", "greater than or equal to 0"),
     ({"motor_time_constant": -0.01}, "motor_time_constant", "greater than or equal"),
-    ({"wingspan": 1.0}, "wingspan", "Extra inputs"),
-    ({"mass": "heavy"}, "mass", "valid number"),
+    ({"wingspan": 1.0}, "wingspan", "unknown field"),
+    ({"mass": "heavy"}, "mass", "must be a number"),
 ]
 
 

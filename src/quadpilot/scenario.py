@@ -9,7 +9,9 @@ and the problem.
 from __future__ import annotations
 
 import importlib.resources
+import math
 import os
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -63,7 +65,6 @@ class Hurdle(_Section):
             raise ValueError("the polygon has no area: its vertices are on one line")
         raise ValueError(
             f"the polygon is not simple: its edges cross ({shapely.is_valid_reason(polygon)})")
-        return vertices
 
     def polygon(self) -> Any:
         """The footprint as a shapely Polygon."""
@@ -118,11 +119,19 @@ def _error(location: tuple[str | int, ...], message: str, value: Any) -> InitErr
     return {"type": PydanticCustomError("value_error", message), "loc": location, "input": value}
 
 
+def _vehicle_spec(value: Any) -> Any:
+    if isinstance(value, str | dict):
+        return value
+    shown = str(value).lower() if isinstance(value, bool) else repr(value)
+    raise ValueError(f"must be a preset name or a mapping of vehicle fields, not {shown}")
+
+
 class Scenario(_Section):
     """A mission: fly from ``start`` through ``waypoints`` in order, avoiding ``hurdles``."""
 
-    name: str = Field(default="scenario", description="used for the default output folder")
-    vehicle: str | dict[str, Any] = Field(
+    name: str = Field(default="scenario", description="used for the default output folder "
+                      "(default: the file's name without .yaml; 'scenario' when built in code)")
+    vehicle: Annotated[str | dict[str, Any], BeforeValidator(_vehicle_spec)] = Field(
         default=DEFAULT_PRESET,
         description="a preset name, or a mapping of Vehicle fields with an optional 'preset:' "
                     "to start from",
@@ -180,6 +189,16 @@ class Scenario(_Section):
             problems.append(_error(("guidance", "rate"), f"{self.guidance.rate} Hz is faster "
                                    f"than the simulation step ({1.0 / self.simulation.dt:g} Hz)",
                                    self.guidance.rate))
+        gravity = self.environment.gravity
+        max_tilt = self.build_controller().position.max_tilt
+        tilt_limited = gravity * math.tan(max_tilt)
+        if gravity > 0.0 and self.guidance.acceleration > tilt_limited:
+            problems.append(_error(
+                ("guidance", "acceleration"),
+                f"{self.guidance.acceleration:g} m/s² is more than the tilt limit can give: "
+                f"controller.position.max_tilt = {math.degrees(max_tilt):.4g}° allows at most "
+                f"g·tan({math.degrees(max_tilt):.4g}°) = {tilt_limited:.3g} m/s²",
+                self.guidance.acceleration))
         if problems:
             raise pydantic.ValidationError.from_exception_data("Scenario", problems)
         return self
@@ -212,11 +231,15 @@ def _build_vehicle(spec: str | dict[str, Any]) -> Vehicle:
     fields = dict(spec)
     preset = fields.pop("preset", DEFAULT_PRESET)
     if not isinstance(preset, str):
-        raise ValueError("preset must be a preset name")
+        raise pydantic.ValidationError.from_exception_data(
+            "Vehicle", [_error(("preset",), "must be a preset name", preset)])
     try:
         return Vehicle.preset(preset, **fields)
-    except pydantic.ValidationError as error:
-        raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
+    except ValueError as error:
+        if isinstance(error, pydantic.ValidationError):
+            raise  # pydantic files its errors under vehicle.<field>: one path style
+        raise pydantic.ValidationError.from_exception_data(
+            "Vehicle", [_error(("preset",), str(error), preset)]) from None
 
 
 def _build_controller(spec: dict[str, Any]) -> Controller:
@@ -242,7 +265,14 @@ _Dumper.add_representer(list, _Dumper.represent_plain_list)
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """YAML's safe loader, refusing a key given twice in one mapping (PyYAML keeps the last)."""
+    """YAML's safe loader with YAML 1.2's plain scalars, refusing a key given twice in one
+    mapping (PyYAML keeps the last).
+
+    PyYAML reads YAML 1.1, where an unquoted ``off``, ``on``, ``yes``, ``no`` (and ``y``, ``n``...)
+    is a boolean, so ``avoidance: {method: off}`` would name no method; and ``1e3`` is text
+    because it has no dot.  Here, as in YAML 1.2, only ``true`` and ``false`` are booleans and
+    ``1e3`` is a number.
+    """
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: set[Any] = set()
@@ -253,6 +283,20 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                     None, None, f"key {key!r} appears twice", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+
+_BOOL = "tag:yaml.org,2002:bool"
+_FLOAT = "tag:yaml.org,2002:float"
+_UniqueKeyLoader.yaml_implicit_resolvers = {
+    first: [(tag, pattern) for tag, pattern in resolvers if tag != _BOOL]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_UniqueKeyLoader.add_implicit_resolver(
+    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+_UniqueKeyLoader.add_implicit_resolver(  # 1e3, -2E-5: YAML 1.1 wants a dot, 1.2 does not
+    _FLOAT, re.compile(r"^[-+]?[0-9]+[eE][-+]?[0-9]+$"), list("-+0123456789"))
+_Dumper.add_implicit_resolver(  # so that the text "1e3" is written quoted and reads back as text
+    _FLOAT, re.compile(r"^[-+]?[0-9]+[eE][-+]?[0-9]+$"), list("-+0123456789"))
 
 
 BUILT_IN = ("paper-square", "paper-hurdle")
@@ -273,8 +317,11 @@ def _built_in_text(name: str) -> str:
     return resource.read_text(encoding="utf-8")
 
 
-def parse_scenario(text: str, source: str) -> Scenario:
-    """Validate YAML ``text``; errors name ``source``, the field and the problem, in one line."""
+def parse_scenario(text: str, source: str, default_name: str | None = None) -> Scenario:
+    """Validate YAML ``text``; errors name ``source``, the field and the problem, in one line.
+
+    A file without ``name`` is named ``default_name`` when given (a file's stem, see
+    :func:`load_scenario`)."""
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
     except yaml.YAMLError as error:
@@ -287,6 +334,8 @@ def parse_scenario(text: str, source: str) -> Scenario:
     if not isinstance(data, dict):
         raise InputError(f"{source}: the top level must be a mapping of fields, "
                          f"not a {type(data).__name__}")
+    if default_name is not None and "name" not in data:
+        data["name"] = default_name
     try:
         return Scenario.model_validate(data)
     except pydantic.ValidationError as error:
@@ -305,7 +354,7 @@ def load_scenario(path_or_name: str | os.PathLike[str]) -> Scenario:
         raise InputError(f"{path}: no such file (and not a built-in scenario: {known})") from None
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(f"{path}: cannot be read: {error}") from None
-    return parse_scenario(text, str(path))
+    return parse_scenario(text, str(path), default_name=path.stem)
 
 
 def scenario_schema() -> dict[str, Any]:
