@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import subprocess
 import sys
@@ -12,6 +13,8 @@ import pytest
 
 import quadpilot as qp
 import quadpilot.flight
+from quadpilot.cli import main
+from quadpilot.io import staged_directory
 
 
 def run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -47,7 +50,7 @@ def test_open_loop_with_rotor_speeds_and_parquet(tmp_path: Path) -> None:
         (["--rotor-speeds", "a,b,c,d"], "--rotor-speeds: 'a,b,c,d' is not"),
         (["--rotor-speeds", "600,-600,600,600"], "rotor_speeds[0, 1] = -600.0"),
         (["--vehicle", "x500"], "--vehicle: unknown vehicle preset 'x500'"),
-        (["--atmosphere", "isa"], "--atmosphere: atmosphere: Input should be"),
+        (["--atmosphere", "isa"], "--atmosphere: must be 'coesa76' or 'none', not 'isa'"),
         (["--duration", "-1"], "duration must be a positive"),
         (["--dt", "0"], "dt must be a positive"),
         (["--duration", "1.0005"], "whole number of steps"),
@@ -139,3 +142,144 @@ def test_usage_errors_are_one_line(tmp_path: Path, args: list[str], message: str
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+# Issue 9, found by trying it as a new user would.
+
+SHORT_ROUTE = "start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [3, 0, 2]]\nguidance: {final_hover: 0.5}\n"
+
+
+@pytest.mark.parametrize("command", [["fly", "paper-square"], ["step", "x"], ["reproduce"],
+                                     ["open-loop"]])
+def test_out_under_a_file_is_one_line(tmp_path: Path, command: list[str]) -> None:
+    (tmp_path / "afile").write_text("mine")
+    result = run(*command, "--out", "afile/sub", cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == "quadpilot: afile/sub: afile exists and is not a folder\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
+@pytest.mark.parametrize(("out", "what"), [(".", "the current folder"),
+                                           ("..", "a folder that holds the current folder"),
+                                           ("sub/..", "the current folder")])
+@pytest.mark.parametrize("force", [True, False])
+def test_the_current_folder_is_refused_before_flying(tmp_path: Path, out: str, what: str,
+                                                     force: bool) -> None:
+    here = tmp_path / "here"
+    here.mkdir()
+    if force:
+        (here / "notes.txt").write_text("mine")
+    result = run("fly", "paper-square", "--out", out, *(["--force"] if force else []), cwd=here)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and f"refusing to write into {what}" in result.stderr
+    assert "Traceback" not in result.stderr and "status" not in result.stdout  # did not fly
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here"]  # no ..xxxx.old/ left
+    assert sorted(p.name for p in here.iterdir()) == (["notes.txt"] if force else [])
+
+
+def test_the_home_folder_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".profile").write_text("mine")
+    monkeypatch.setenv("HOME", str(home))
+    with pytest.raises(qp.InputError, match="refusing to write into your home folder"), \
+            staged_directory(home, force=True):
+        pytest.fail("the home folder was accepted")
+    assert [p.name for p in home.iterdir()] == [".profile"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["home"]
+
+
+def test_a_failed_swap_puts_the_old_folder_back(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    real_replace = os.replace
+
+    def failing(source: str | os.PathLike[str], destination: str | os.PathLike[str]) -> None:
+        if Path(source).name.endswith(".part"):  # the new folder going into place
+            raise OSError(16, "Device or resource busy")
+        real_replace(source, destination)
+
+    monkeypatch.setattr("quadpilot.io.os.replace", failing)
+    with pytest.raises(OSError, match="busy"), staged_directory(out, force=True) as folder:
+        (folder / "new.txt").write_text("new")
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # nothing hidden left behind
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+
+
+@pytest.mark.parametrize("command", [["fly", "paper-square"], ["open-loop"]])
+def test_parquet_without_pyarrow_is_refused_before_flying(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+    command: list[str],
+) -> None:
+    import quadpilot.cli
+
+    for name in ("pyarrow", "pyarrow.parquet"):
+        monkeypatch.setitem(sys.modules, name, None)  # `import pyarrow` raises ImportError
+
+    def no_flight(*args: object, **kwargs: object) -> None:
+        raise AssertionError("flew without pyarrow")
+
+    monkeypatch.setattr(quadpilot.cli, "fly_mission", no_flight)
+    monkeypatch.setattr(quadpilot.cli, "open_loop", no_flight)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", ["quadpilot", *command, "--out", "run", "--parquet"])
+    with pytest.raises(SystemExit) as exit_:
+        main()
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err == ("quadpilot: --parquet needs pyarrow, which is not installed: "
+                   "pip install 'quadpilot[parquet]'\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(("command", "shown"), [
+    (["fly"], ["needs quadpilot[parquet])", "[default: quadpilot-out/<scenario name>]",
+               "[default: paper-hurdle]"]),
+    (["step"], ["[default: quadpilot-out/step-AXIS]"]),
+    (["sweep"], ["needs quadpilot[dask])", "[default: quadpilot-out/sweep-<file>]"]),
+    (["open-loop"], ["needs quadpilot[parquet])", "[default: 10.0]"]),
+])
+def test_help_keeps_bracketed_words(tmp_path: Path, command: list[str], shown: list[str]) -> None:
+    result = run(*command, "--help", cwd=tmp_path)
+    assert result.returncode == 0
+    text = " ".join(result.stdout.split())  # as read, whatever the line breaks
+    for words in shown:
+        assert words in text, result.stdout
+
+
+def test_output_that_is_not_a_terminal_is_not_wrapped(tmp_path: Path) -> None:
+    out = "a-folder-with-a-long-name-" + "x" * 80
+    env = {key: value for key, value in os.environ.items() if key != "COLUMNS"}
+    result = subprocess.run([sys.executable, "-m", "quadpilot", "open-loop", "--duration", "0.1",
+                             "--out", out], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=300, env=env)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert len(lines) == 2, result.stdout
+    assert lines[0].startswith("flew 0.100 s") and "yaw=0.00°" in lines[0]
+    assert lines[1] == f"wrote {out}/flight.csv"
+
+
+def test_a_scenario_file_without_a_name_flies_into_a_folder_named_by_its_stem(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "hop.yaml").write_text(SHORT_ROUTE, encoding="utf-8")
+    result = run("fly", "hop.yaml", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "quadpilot-out" / "hop" / "flight.csv").exists()
+    assert sorted(p.name for p in (tmp_path / "quadpilot-out").iterdir()) == ["hop"]
+
+
+def test_progress_is_the_share_of_the_route_flown() -> None:
+    from quadpilot.scenario import parse_scenario
+
+    shares: list[float] = []
+    flight = qp.fly(parse_scenario(SHORT_ROUTE, "hop"), progress=shares.append)
+    assert flight.status == "completed"
+    assert all(0.0 <= share <= 1.0 for share in shares)
+    assert shares[-1] == 1.0
+    assert any(0.2 < share < 0.8 for share in shares)  # it moves along, not in one jump
+    assert all(later >= earlier - 0.05 for earlier, later in itertools.pairwise(shares))

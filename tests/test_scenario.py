@@ -270,6 +270,7 @@ def test_a_file_without_a_name_is_named_by_its_stem(tmp_path: Path) -> None:
 
 
 def test_the_tilt_limit_allows_the_acceleration_it_can_give() -> None:
-    assert parse_scenario(GOOD + "guidance: {acceleration: 5.6}\n", "x").guidance.acceleration == 5.6
+    gentle = parse_scenario(GOOD + "guidance: {acceleration: 5.6}\n", "x")
+    assert gentle.guidance.acceleration == 5.6
     steep = GOOD + "guidance: {acceleration: 10}\ncontroller: {position: {max_tilt: 0.9}}\n"
     assert parse_scenario(steep, "x").guidance.acceleration == 10.0  # g·tan(0.9) = 12.4 m/s²

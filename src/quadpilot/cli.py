@@ -20,7 +20,7 @@ from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, describe_validation_error
 from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
-from quadpilot.io import staged_directory, write_json
+from quadpilot.io import require_parquet, staged_directory, write_json
 from quadpilot.mission import fly as fly_mission
 from quadpilot.scenario import built_in_scenarios, load_scenario, scenario_schema
 from quadpilot.simulation import open_loop
@@ -34,6 +34,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help is plain text: "quadpilot[parquet]", "[default: ...]" stay
 )
 console = Console()
 errors = Console(stderr=True)
@@ -145,8 +146,13 @@ def open_loop_command(
     """The ``open-loop`` command (help above)."""
     with _bad_input_is_one_line("open-loop"):
         vehicle = _vehicle(vehicle_name)
-        with _bad_input_is_one_line("--atmosphere"):
+        try:
             environment = Environment(atmosphere=atmosphere)  # type: ignore[arg-type]
+        except pydantic.ValidationError as error:
+            _fail(describe_validation_error(error, "--atmosphere").replace(
+                "--atmosphere: atmosphere: ", "--atmosphere: ", 1))
+        if parquet:
+            require_parquet()
         speeds = (
             [vehicle.hover_rotor_speed(environment, altitude)] * 4
             if rotor_speeds is None
@@ -293,15 +299,17 @@ def fly(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with _bad_input_is_one_line(scenario):
+        if parquet:
+            require_parquet()
         plan = load_scenario(scenario)
         folder_path = out if out is not None else Path("quadpilot-out") / plan.name
         with staged_directory(folder_path, force=force) as folder:
-            with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                          TextColumn("{task.completed:.1f} / {task.total:.0f} s simulated"),
+            with Progress(TextColumn("{task.description}"), BarColumn(),
+                          TextColumn("{task.percentage:>3.0f} % of the route"),
                           TimeElapsedColumn(), console=console, transient=True,
                           disable=not console.is_terminal) as bar:
-                task = bar.add_task(f"flying {plan.name}", total=plan.simulation.time_limit)
-                flight = fly_mission(plan, progress=lambda now: bar.update(task, completed=now))
+                task = bar.add_task(f"flying {plan.name}", total=1.0)
+                flight = fly_mission(plan, progress=lambda done: bar.update(task, completed=done))
             summary = flight.summary()
             _write_flight(flight, folder, parquet)
             write_json(folder / "summary.json", summary)
@@ -414,6 +422,10 @@ def main() -> None:
     Usage errors (an unknown command, a bad option value) are one line on stderr and exit code 2,
     like every other bad input.
     """
+    for stream in (console, errors):
+        if not stream.is_terminal:  # a file or a pipe: no line is broken at 80 columns
+            stream.soft_wrap = True
+            stream.width = 100_000
     try:
         code = app(prog_name="quadpilot", standalone_mode=False)
     except (KeyboardInterrupt, typer.Abort):

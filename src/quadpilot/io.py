@@ -42,22 +42,56 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) ->
     return target
 
 
+def _refuse_unsafe_target(target: Path) -> None:
+    """Refuse an output folder that cannot be made, or must not be replaced whole."""
+    for folder in (target, *target.parents):
+        if folder.exists() and not folder.is_dir():
+            what = "output path" if folder == target else f"{folder}"
+            raise InputError(f"{target}: {what} exists and is not a folder")
+    here = target.resolve()
+    special = {Path(here.anchor): "the filesystem root", Path.home().resolve(): "your home folder"}
+    if here in special or here == Path.cwd() or here in Path.cwd().parents:
+        what = special.get(here, "the current folder" if here == Path.cwd()
+                           else "a folder that holds the current folder")
+        raise InputError(f"{target}: refusing to write into {what}, which would be replaced "
+                         f"whole; name a new folder inside it, e.g. {target / 'run'}")
+
+
+def require_parquet() -> None:
+    """Check, before any work, that Parquet files can be written (pyarrow is installed)."""
+    try:
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise InputError("--parquet needs pyarrow, which is not installed: "
+                         "pip install 'quadpilot[parquet]'") from None
+
+
 @contextlib.contextmanager
 def staged_directory(path: str | os.PathLike[str], force: bool = False) -> Iterator[Path]:
     """Yield an empty folder to write into; on success it replaces ``path`` whole.
 
     An existing, non-empty ``path`` is refused unless ``force`` is true, in which case it is
     replaced (never mixed with the new files).  If the body raises, nothing at ``path`` changes.
+    Refused up front (:class:`InputError`): a path under an existing file, and a folder that must
+    not be replaced whole: the current folder or one holding it, the filesystem root, the home
+    folder.
     """
-    target = Path(path)
-    if target.exists() and not target.is_dir():
-        raise InputError(f"{target}: output path exists and is not a folder")
+    target = Path(os.path.normpath(path))  # "run/" is "run", "run/.." is "."
+    _refuse_unsafe_target(target)
     if target.is_dir() and any(target.iterdir()) and not force:
         raise InputError(f"{target}: output folder exists and is not empty (pass --force to "
                          "replace it)")
     created = [folder for folder in (target.parent, *target.parent.parents) if not folder.exists()]
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part",
+                                        dir=target.parent))
+    except OSError as error:
+        _remove_empty(created)
+        raise InputError(f"{target}: cannot create the output folder: "
+                         f"{error.strerror or error}") from None
+    retired: Path | None = None
     try:
         staging.chmod(0o777 & ~_umask())
         yield staging
@@ -71,10 +105,21 @@ def staged_directory(path: str | os.PathLike[str], force: bool = False) -> Itera
             os.replace(staging, target)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
-        for folder in created:  # innermost first: leave no empty folder this call made
+        if retired is not None and not (target.exists() or target.is_symlink()):
             with contextlib.suppress(OSError):
-                folder.rmdir()
+                os.replace(retired / target.name, target)  # put the old folder back
+        if retired is not None:
+            with contextlib.suppress(OSError):
+                retired.rmdir()
+        _remove_empty(created)
         raise
+
+
+def _remove_empty(created: list[Path]) -> None:
+    """Remove the folders a call made (innermost first) if they are still empty."""
+    for folder in created:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def write_json(path: str | os.PathLike[str], data: object) -> Path:

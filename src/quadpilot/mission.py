@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import os
 import time
 from collections.abc import Callable
@@ -45,6 +46,20 @@ def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
                              f"{list(there)}: it is closed in by {names}")
 
 
+def _route_fraction(follower: WaypointFollower, state: np.ndarray) -> float:
+    """How much of the route is flown, 0 to 1: the waypoints reached, and the way to the next
+    one by the vehicle's straight-line distance to it."""
+    legs = len(follower.route) - 1
+    reached = len(follower.reached)
+    if reached >= legs:
+        return 1.0
+    here = (float(state[S.X]), float(state[S.Y]), float(-state[S.Z]))
+    start, target = follower.route[reached], follower.route[reached + 1]
+    length = math.dist(start, target)
+    along = 1.0 if length == 0.0 else min(1.0, max(0.0, 1.0 - math.dist(here, target) / length))
+    return (reached + along) / legs
+
+
 def fly(scenario: Scenario | str | os.PathLike[str], *,
         progress: Progress | None = None) -> Flight:
     """Fly ``scenario`` (a :class:`Scenario`, a built-in name or a YAML path) from its start
@@ -54,7 +69,8 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     The flight ends hovering at the last waypoint (status ``"completed"``), at the scenario's time
     limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``) or
     when the numbers fail (``"diverged"``); in every case the log up to the end is returned and
-    ``message`` says why it ended.  ``progress`` is called now and then with the simulated time.
+    ``message`` says why it ended.  ``progress`` is called now and then with the share of the
+    route flown so far, 0 to 1.
     With the geometric avoider, a route that cannot be flown is refused before take-off
     (:class:`~quadpilot.errors.InputError`).
     """
@@ -95,7 +111,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
             simulation.run_leg(decision.leg, decision.since_start, steps)
             done += steps
             if progress is not None:
-                progress(simulation.time)
+                progress(_route_fraction(follower, simulation.state))
     except FlightDiverged as error:
         status = "diverged"
         message = str(error)
