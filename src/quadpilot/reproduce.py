@@ -8,6 +8,7 @@ from pathlib import Path
 from quadpilot.control import Controller
 from quadpilot.experiments import Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
+from quadpilot.io import atomic_write
 from quadpilot.mission import fly
 from quadpilot.plots import plot_avoidance, plot_step, plot_track
 from quadpilot.scenario import load_scenario
@@ -106,7 +107,7 @@ def reproduce(folder: Path) -> list[Path]:
         "![Fig. 10, geometric](fig10_geometric.png)",
         "",
     ]
-    path = folder / "report.md"
-    path.write_text("\n".join(report), encoding="utf-8")
-    written.append(path)
+    text = "\n".join(report)
+    written.append(atomic_write(folder / "report.md",
+                                lambda temporary: temporary.write_text(text, encoding="utf-8")))
     return written
