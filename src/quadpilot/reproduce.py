@@ -108,6 +108,9 @@ def reproduce(folder: Path) -> list[Path]:
         "",
     ]
     text = "\n".join(report)
-    written.append(atomic_write(folder / "report.md",
-                                lambda temporary: temporary.write_text(text, encoding="utf-8")))
+
+    def write(temporary: Path) -> None:
+        temporary.write_text(text, encoding="utf-8")
+
+    written.append(atomic_write(folder / "report.md", write))
     return written
