@@ -21,6 +21,7 @@ from quadpilot.errors import FlightDiverged, InputError, describe_validation_err
 from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
 from quadpilot.io import require_parquet, staged_directory, write_json
+from quadpilot.mission import FlightInterrupted, Mission
 from quadpilot.mission import fly as fly_mission
 from quadpilot.scenario import built_in_scenarios, load_scenario, scenario_schema
 from quadpilot.simulation import open_loop
@@ -28,6 +29,7 @@ from quadpilot.vehicle import DEFAULT_PRESET, PRESETS, Vehicle
 
 EXIT_BAD_INPUT = 2
 EXIT_FLIGHT_FAILED = 1
+EXIT_INTERRUPTED = 130
 
 app = typer.Typer(
     help="quadpilot: a fast 6-DOF quadrotor simulator and autopilot.",
@@ -251,10 +253,14 @@ def step(
             flight.to_csv(folder / "flight.csv")
             write_json(folder / "step.json",
                        _step_summary(result, axis, size, ideal, flight, failure))
+            not_drawn = ""
             if result is not None:
                 from quadpilot.plots import plot_step
 
-                plot_step(result, folder / "step.png")
+                try:
+                    plot_step(result, folder / "step.png")
+                except Exception as error:  # reported; the other files are kept
+                    not_drawn = f"step.png not drawn: {type(error).__name__}: {error}"
     if result is not None:
         info = result.info
         scale, unit = (np.degrees(1.0), "°") if axis in ATTITUDE_AXES else (1.0, " m")
@@ -266,9 +272,12 @@ def step(
             f"{info.steady_state_error * scale:.2g}{unit}", highlight=False,
         )
     console.print(f"wrote {folder_path}/flight.csv, step.json"
-                  + (", step.png" if result is not None else ""), highlight=False)
+                  + (", step.png" if result is not None and not not_drawn else ""),
+                  highlight=False)
     if failure is not None:
         _fail(str(failure), EXIT_FLIGHT_FAILED)
+    if not_drawn:
+        _fail(f"{not_drawn} (the other files are written)", EXIT_FLIGHT_FAILED)
 
 
 DEFAULT_SCENARIO = "paper-hurdle"
@@ -280,8 +289,11 @@ DEFAULT_SCENARIO = "paper-hurdle"
     "time.png, track3d.png, and avoidance.png, Fig. 10, when there are hurdles). "
     "SCENARIO is a built-in name (see `quadpilot scenarios`) or a YAML file. An existing, "
     "non-empty output folder is refused unless --force replaces it whole. Exit code 0 when every "
-    "waypoint was reached, 1 when the flight ran out of time or failed numerically (the log and "
-    "summary are written all the same), 2 for bad input."
+    "waypoint was reached with the track clear of the hurdles and within "
+    "guidance.max_cross_track of the planned legs; 1 otherwise (time limit, collided, off_track, "
+    "numerical failure, an error in flight, or a figure that could not be drawn: the log and "
+    "summary are written all the same); 130 on Ctrl-C (the log and summary so far are written); "
+    "2 for bad input."
 ))
 def fly(
     scenario: Annotated[
@@ -309,14 +321,15 @@ def fly(
                           TimeElapsedColumn(), console=console, transient=True,
                           disable=not console.is_terminal) as bar:
                 task = bar.add_task(f"flying {plan.name}", total=1.0)
-                mission = fly_mission(plan,
-                                      progress=lambda done: bar.update(task, completed=done))
+                try:
+                    mission = fly_mission(plan,
+                                          progress=lambda done: bar.update(task, completed=done))
+                except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
+                    mission = stop.mission
             summary = mission.summary()
             _write_flight(mission.flight, folder, parquet)
             write_json(folder / "summary.json", summary)
-            from quadpilot.plots import mission_figures
-
-            mission_figures(mission, folder)
+            not_drawn = [] if mission.status == "interrupted" else _draw_figures(mission, folder)
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
@@ -329,8 +342,37 @@ def fly(
     console.print(table)
     written = ", ".join(sorted(path.name for path in folder_path.iterdir()))
     console.print(f"wrote {folder_path}/ {written}", highlight=False)
+    if mission.status == "interrupted":
+        _fail(f"{plan.name}: {mission.message}; the log so far is in {folder_path}/",
+              EXIT_INTERRUPTED)
+    if not_drawn and mission.status == "completed":
+        _fail("; ".join(not_drawn) + " (the other files are written)", EXIT_FLIGHT_FAILED)
+    if not_drawn:
+        errors.print("quadpilot: " + "; ".join(not_drawn) + " (the other files are written)",
+                     markup=False, highlight=False, soft_wrap=True)
     if mission.status != "completed":
-        _fail(f"{plan.name}: {mission.message}", EXIT_FLIGHT_FAILED)
+        _fail(f"{plan.name}: {mission.status}: {mission.message}", EXIT_FLIGHT_FAILED)
+
+
+def _draw_figures(mission: Mission, folder: Path) -> list[str]:
+    """Draw the mission figures; one that fails is reported and the others are still drawn."""
+    from quadpilot.plots import MISSION_FIGURES, mission_figures, plot_avoidance
+
+    try:
+        mission_figures(mission, folder)
+        return []
+    except Exception:  # find which figure failed, and draw the others
+        pass
+    draws = dict(MISSION_FIGURES)
+    if mission.scenario.hurdles:
+        draws["avoidance.png"] = plot_avoidance
+    problems = []
+    for name, draw in draws.items():
+        try:
+            draw(mission, folder / name)
+        except Exception as error:  # reported, and the other files are kept
+            problems.append(f"{name} not drawn: {type(error).__name__}: {error}")
+    return problems
 
 
 @app.command(help=(

@@ -3,6 +3,7 @@ the :class:`Mission` it returns owns the log and says how the mission went."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -32,7 +33,8 @@ from quadpilot.simulation import Simulation, step_count
 
 Progress = Callable[[float], None]
 
-MissionStatus = Literal["completed", "diverged", "time_limit", "no_route"]
+MissionStatus = Literal["completed", "diverged", "time_limit", "no_route", "collided",
+                        "off_track", "error", "interrupted"]
 
 Point3 = tuple[float, float, float]
 
@@ -42,9 +44,12 @@ class Mission:
     """A flown scenario: its log and what happened.
 
     ``status`` is ``"completed"`` (every waypoint reached), ``"time_limit"`` (the scenario's time
-    ran out), ``"no_route"`` (no way on keeps the clearance: it ended hovering) or
-    ``"diverged"`` (the numbers failed), with the reason in ``message``; in every case ``flight``
-    holds the log up to the end.
+    ran out), ``"no_route"`` (no way on keeps the clearance: it ended hovering),
+    ``"diverged"`` (the numbers failed), ``"error"`` (something else failed in flight, guidance
+    or geometry: a bug to report) or ``"interrupted"`` (Ctrl-C), with the reason in ``message``;
+    in every case ``flight`` holds the log up to the end.  A flight that ended otherwise well is
+    ``"collided"`` when its track entered a hurdle, else ``"off_track"`` when it strayed farther
+    than ``guidance.max_cross_track`` from the planned legs: neither is a success.
     """
 
     flight: Flight
@@ -81,13 +86,8 @@ class Mission:
         """
         flight = self.flight
         scenario = self.scenario
-        track = np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
-        if self.legs:
-            cross_track = np.min([distance_to_polyline(track, np.array(leg))
-                                  for leg in self.legs], axis=0)
-        else:
-            route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
-            cross_track = distance_to_polyline(track, route)
+        track = _track(flight)
+        cross_track = self.cross_track()
         steps = np.diff(track, axis=0)
         tilt = np.degrees(np.arccos(np.clip(
             np.cos(flight.states[:, S.ROLL]) * np.cos(flight.states[:, S.PITCH]), -1.0, 1.0)))
@@ -131,6 +131,74 @@ class Mission:
                 summary["min_clearance_m"] = float(finite_clearance.min())
                 summary["collided"] = bool(finite_clearance.min() < 0.0)
         return summary
+
+    def cross_track(self) -> np.ndarray:
+        """Per sample, the 3-D distance (m) from the vehicle to the planned legs (the start, then
+        each waypoint, with any detour the avoider inserted)."""
+        track = _track(self.flight)
+        if self.legs:
+            return np.asarray(np.min([distance_to_polyline(track, np.array(leg))
+                                      for leg in self.legs], axis=0))
+        route = np.array([self.scenario.start, *self.scenario.waypoints], dtype=np.float64)
+        return distance_to_polyline(track, route)
+
+
+class FlightInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a flight; ``mission`` holds what was flown (status ``"interrupted"``).
+
+    It is a :class:`KeyboardInterrupt`, so whatever stops on Ctrl-C still stops."""
+
+    def __init__(self, mission: Mission):
+        super().__init__(mission.message)
+        self.mission = mission
+
+
+def _track(flight: Flight) -> np.ndarray:
+    """The track as (n, 3) rows of [x, y, altitude], m."""
+    return np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
+
+
+def _described(error: Exception) -> str:
+    """An unexpected error in one line: its type, message and where it was raised."""
+    import traceback
+
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    return f"{type(error).__name__}: {error}{where}"
+
+
+def _judged(mission: Mission) -> Mission:
+    """The mission with status ``"collided"`` if its track entered a hurdle, else
+    ``"off_track"`` if it strayed beyond ``guidance.max_cross_track``, when it ended otherwise
+    well (completed, out of time or out of routes); the earlier reason is kept in the message."""
+    if mission.status not in ("completed", "time_limit", "no_route"):
+        return mission
+    plan = mission.scenario
+    track = _track(mission.flight)
+    status: MissionStatus | None = None
+    message = ""
+    for index, hurdle in enumerate(plan.hurdles):
+        clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2], [hurdle])
+        inside = np.flatnonzero(clearance < 0.0)
+        if inside.size:
+            status = "collided"
+            message = (f"the track entered hurdle {plan.hurdle_name(index)!r} at t = "
+                       f"{mission.flight.t[inside[0]]:.2f} s, up to "
+                       f"{-float(clearance.min()):.3g} m inside")
+            break
+    if status is None:
+        cross_track = mission.cross_track()
+        worst = int(np.argmax(cross_track))
+        if cross_track[worst] > plan.guidance.max_cross_track:
+            status = "off_track"
+            message = (f"the track strayed {cross_track[worst]:.3g} m from the planned legs at "
+                       f"t = {mission.flight.t[worst]:.2f} s, more than guidance.max_cross_track "
+                       f"({plan.guidance.max_cross_track:g} m)")
+    if status is None:
+        return mission
+    if mission.message:
+        message += f"; {mission.message}"
+    return dataclasses.replace(mission, status=status, message=message)
 
 
 def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
@@ -177,10 +245,12 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     :meth:`~Mission.summary` gives the mission's figures.
 
     The flight ends hovering at the last waypoint (status ``"completed"``), at the scenario's time
-    limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``) or
-    when the numbers fail (``"diverged"``); in every case the log up to the end is returned and
-    ``message`` says why it ended.  ``progress`` is called now and then with the share of the
-    route flown so far, 0 to 1.
+    limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``),
+    when the numbers fail (``"diverged"``) or on any other error in flight (``"error"``); in every
+    case the log up to the end is returned and ``message`` says why it ended (see
+    :class:`Mission` for ``"collided"`` and ``"off_track"``).  Ctrl-C stops the flight and raises
+    :class:`FlightInterrupted`, which holds the mission flown so far.  ``progress`` is called now
+    and then with the share of the route flown so far, 0 to 1.
     With the geometric avoider, a route that cannot be flown is refused before take-off
     (:class:`~quadpilot.errors.InputError`).
     """
@@ -201,6 +271,8 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
                                 tick=plan.guidance_steps(), avoider=avoider)
     limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
+    tick = plan.guidance_steps()
+    block = tick * max(1, round(1.0 / (tick * plan.simulation.dt)))  # about 1 s: Ctrl-C is heard
     done = 0
     status: MissionStatus = "completed"
     message = ""
@@ -217,7 +289,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                 message = (f"the time limit of {plan.simulation.time_limit:g} s ran out with "
                            f"{len(follower.reached)} of {len(plan.waypoints)} waypoints reached")
                 break
-            steps = min(decision.steps, limit - done)
+            steps = min(decision.steps, limit - done, block)
             simulation.run_leg(decision.leg, decision.since_start, steps)
             done += steps
             if progress is not None:
@@ -226,14 +298,24 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
         status = "diverged"
         message = str(error)
         flight = error.flight
+    except KeyboardInterrupt:
+        status = "interrupted"
+        message = f"interrupted at t = {simulation.time:.3f} s"
+    except Exception as error:  # guidance, geometry...: keep what was flown, say what failed
+        status = "error"
+        message = f"the flight stopped at t = {simulation.time:.3f} s: {_described(error)}"
     if status == "completed" and follower.failure is not None:
         status = "no_route"
         message = f"stopped hovering: {follower.failure}"
     if flight is None:
         flight = simulation.flight()
     detections = tuple(getattr(avoider, "detections", ()))
-    return Mission(flight=flight, scenario=plan, status=status, message=message,
-                   reached_times=tuple(follower.reached), finished_at=follower.finished_at,
-                   wall_time_s=time.perf_counter() - started, detections=detections,
-                   inserted=tuple(follower.inserted), legs=tuple(follower.legs),
-                   reference_length_m=reference)
+    mission = _judged(Mission(
+        flight=flight, scenario=plan, status=status, message=message,
+        reached_times=tuple(follower.reached), finished_at=follower.finished_at,
+        wall_time_s=time.perf_counter() - started, detections=detections,
+        inserted=tuple(follower.inserted), legs=tuple(follower.legs),
+        reference_length_m=reference))
+    if status == "interrupted":
+        raise FlightInterrupted(mission)
+    return mission

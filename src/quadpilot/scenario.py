@@ -100,6 +100,9 @@ class Guidance(_Section):
         default=2.0, description="after the last waypoint, hover this long before the end, s"
     )
     rate: Positive = Field(default=50.0, description="guidance decisions per second, Hz")
+    max_cross_track: Positive = Field(
+        default=1.0, description="a flight whose track strays farther than this from the planned "
+                                 "legs is not a success (status off_track), m")
 
 
 class SimulationSettings(_Section):

@@ -1,0 +1,181 @@
+"""How a flight ends when it does not go well: interrupted, an error in flight, a collision, off
+track, a figure that cannot be drawn.  Nothing flown is lost, and nothing looks like a success."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import quadpilot as qp
+import quadpilot.plots
+from quadpilot.cli import main
+from quadpilot.guidance.waypoints import WaypointFollower
+from quadpilot.scenario import parse_scenario
+
+HOP = "start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [3, 0, 2]]\nguidance: {final_hover: 0.5}\n"
+THROUGH_A_BOX = (
+    "start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [10, 0, 2]]\n"
+    "hurdles: [{name: box, vertices: [[4, -1], [6, -1], [6, 1], [4, 1]]}]\n"
+    "avoidance: {method: off}\nguidance: {final_hover: 0.5}\n"
+)
+
+
+def _cli(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *args: str) -> int:
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", ["quadpilot", *args])
+    with pytest.raises(SystemExit) as exit_:
+        main()
+    return int(exit_.value.code or 0)
+
+
+def _summary(folder: Path) -> dict[str, Any]:
+    return dict(json.loads((folder / "summary.json").read_text()))
+
+
+def test_ctrl_c_keeps_the_log_and_exits_130(tmp_path: Path) -> None:
+    (tmp_path / "long.yaml").write_text(
+        "start: [0, 0, 0]\nwaypoints: [[0, 0, 5], [4000, 0, 5]]\n"
+        "simulation: {dt: 0.002, time_limit: 3000}\n", encoding="utf-8")
+    command = [sys.executable, "-m", "quadpilot", "fly", "long.yaml", "--out", "run"]
+    flying = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(path.name.startswith(".run.") for path in tmp_path.iterdir()):
+        assert flying.poll() is None and time.monotonic() < deadline, flying.communicate()
+        time.sleep(0.02)
+    time.sleep(1.0)  # the folder is staged just before take-off: now it is flying
+    flying.send_signal(signal.SIGINT)
+    out, err = flying.communicate(timeout=300)
+    assert "status              interrupted" in out
+    assert flying.returncode == 130, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("quadpilot: long: interrupted at t = ") and "run/" in err
+    summary = _summary(tmp_path / "run")
+    assert summary["status"] == "interrupted"
+    assert 0.0 < summary["simulated_time_s"] < 2000.0  # stopped well before the end
+    data = np.loadtxt(tmp_path / "run" / "flight.csv", delimiter=",", skiprows=1)
+    assert data[-1, 0] == pytest.approx(summary["simulated_time_s"])
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["long.yaml", "run"]
+
+
+def _broken_guidance(monkeypatch: pytest.MonkeyPatch) -> None:
+    real_decide = WaypointFollower.decide
+    calls = [0]
+
+    def decide(self: WaypointFollower, now: float, position: Any) -> Any:
+        calls[0] += 1
+        if calls[0] > 3:
+            raise RuntimeError("guidance broke")
+        return real_decide(self, now, position)
+
+    monkeypatch.setattr(WaypointFollower, "decide", decide)
+
+
+def test_an_error_in_flight_keeps_the_log(monkeypatch: pytest.MonkeyPatch) -> None:
+    _broken_guidance(monkeypatch)
+    mission = qp.fly(parse_scenario(HOP, "hop"))
+    assert mission.status == "error"
+    assert "RuntimeError: guidance broke (test_fly_outcomes.py:" in mission.message
+    assert mission.message.startswith("the flight stopped at t = ")
+    assert len(mission.flight) > 10 and mission.flight.t[-1] > 0.0
+
+
+def test_an_error_in_flight_through_the_command_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
+    _broken_guidance(monkeypatch)
+    assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "hop: error: the flight stopped at t = " in err, err
+    summary = _summary(tmp_path / "run")
+    assert summary["status"] == "error" and "RuntimeError: guidance broke" in summary["reason"]
+    assert len(np.loadtxt(tmp_path / "run" / "flight.csv", delimiter=",", skiprows=1)) > 10
+
+
+def test_a_track_into_a_hurdle_is_a_collision(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    mission = qp.fly(parse_scenario(THROUGH_A_BOX, "through"))
+    assert len(mission.reached_times) == 2  # it reached every waypoint, through the box
+    assert mission.status == "collided"
+    assert mission.message.startswith("the track entered hurdle 'box' at t = ")
+    assert mission.summary()["collided"] is True
+    (tmp_path / "through.yaml").write_text(THROUGH_A_BOX, encoding="utf-8")
+    assert _cli(tmp_path, monkeypatch, "fly", "through.yaml", "--out", "run") == 1
+    assert "through: collided: the track entered hurdle 'box'" in capsys.readouterr().err
+    assert _summary(tmp_path / "run")["status"] == "collided"
+
+
+def test_a_track_beyond_the_cross_track_bound_is_not_a_success() -> None:
+    good = qp.fly(parse_scenario(HOP, "hop"))
+    assert good.status == "completed"
+    worst = good.summary()["max_cross_track_m"]
+    assert 0.0 < worst < parse_scenario(HOP, "hop").guidance.max_cross_track
+    bound = f"{{final_hover: 0.5, max_cross_track: {worst / 2!r}}}"
+    tight = qp.fly(parse_scenario(HOP.replace("{final_hover: 0.5}", bound), "hop"))
+    assert tight.status == "off_track"
+    assert tight.message.startswith(f"the track strayed {worst:.3g} m from the planned legs")
+    assert "guidance.max_cross_track" in tight.message
+    np.testing.assert_array_equal(tight.flight.states, good.flight.states)  # the same flight
+
+
+def test_a_figure_that_fails_is_reported_and_the_other_files_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
+
+    def broken(mission: object, path: Path) -> Path:
+        raise RuntimeError("no fonts")
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", broken)
+    assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 1
+    err = capsys.readouterr().err
+    assert err == ("quadpilot: time.png not drawn: RuntimeError: no fonts (the other files are "
+                   "written)\n")
+    assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
+        "flight.csv", "summary.json", "track.png", "track3d.png"]
+    assert _summary(tmp_path / "run")["status"] == "completed"
+
+
+def test_a_step_figure_that_fails_is_reported_and_the_log_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    def broken(result: object, path: Path) -> Path:
+        raise RuntimeError("no fonts")
+
+    monkeypatch.setattr(quadpilot.plots, "plot_step", broken)
+    assert _cli(tmp_path, monkeypatch, "step", "x", "--duration", "1", "--out", "run") == 1
+    err = capsys.readouterr().err
+    assert err == "quadpilot: step.png not drawn: RuntimeError: no fonts (the other files are " \
+                  "written)\n"
+    assert sorted(path.name for path in (tmp_path / "run").iterdir()) == ["flight.csv",
+                                                                          "step.json"]
+
+
+def test_ctrl_c_is_a_keyboard_interrupt_for_library_callers(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A sweep or a script that stops on Ctrl-C still stops; the mission flown comes with it."""
+    real_decide = WaypointFollower.decide
+    calls = [0]
+
+    def decide(self: WaypointFollower, now: float, position: Any) -> Any:
+        calls[0] += 1
+        if calls[0] > 3:
+            raise KeyboardInterrupt
+        return real_decide(self, now, position)
+
+    monkeypatch.setattr(WaypointFollower, "decide", decide)
+    with pytest.raises(KeyboardInterrupt) as stop:
+        qp.fly(parse_scenario(HOP, "hop"))
+    mission = stop.value.mission  # type: ignore[attr-defined]
+    assert mission.status == "interrupted" and len(mission.flight) > 10
