@@ -49,7 +49,9 @@ def _refuse_unsafe_target(target: Path) -> None:
             what = "output path" if folder == target else f"{folder}"
             raise InputError(f"{target}: {what} exists and is not a folder")
     here = target.resolve()
-    special = {Path(here.anchor): "the filesystem root", Path.home().resolve(): "your home folder"}
+    special = {Path(here.anchor): "the filesystem root"}
+    with contextlib.suppress(RuntimeError, KeyError):  # no home folder known: nothing to guard
+        special[Path.home().resolve()] = "your home folder"
     if here in special or here == Path.cwd() or here in Path.cwd().parents:
         what = special.get(here, "the current folder" if here == Path.cwd()
                            else "a folder that holds the current folder")
