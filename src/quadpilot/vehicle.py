@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from typing import Any, Self
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from quadpilot._types import NonNegative, Positive
@@ -90,10 +89,6 @@ class Vehicle(BaseModel):
         env = environment if environment is not None else Environment()
         ratio = env.density(altitude) / SEA_LEVEL_DENSITY
         return math.sqrt(self.mass * env.gravity / (4.0 * self.thrust_coefficient * ratio))
-
-    def inertia_matrix(self) -> np.ndarray:
-        """The diagonal inertia matrix J (eq. 8), kg·m²."""
-        return np.diag(np.array(self.inertia, dtype=np.float64))
 
 
 _LUUKKONEN_MASS = 0.468
