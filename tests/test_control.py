@@ -261,3 +261,33 @@ def test_closed_loop_divergence_keeps_the_log() -> None:
     assert len(flight) == round(caught.value.time / flight.dt)
     assert np.all(np.isfinite(flight.states))
     assert "pitch_ref" in flight.columns()
+
+
+@pytest.mark.parametrize("preset", qp.Vehicle.presets())
+def test_derived_gains_give_every_preset_the_papers_closed_loop_poles(preset: str) -> None:
+    vehicle = qp.Vehicle.preset(preset)
+    reference = qp.Vehicle.preset("luukkonen2011")
+    derived = qp.Controller.for_vehicle(vehicle)
+    paper = qp.Controller.preset("paper")
+    for index, axis in enumerate(("roll", "pitch", "yaw")):
+        ours, theirs = getattr(derived.attitude, axis), getattr(paper.attitude, axis)
+        np.testing.assert_allclose(
+            np.sort(np.roots([vehicle.inertia[index], ours.kd, ours.kp])),
+            np.sort(np.roots([reference.inertia[index], theirs.kd, theirs.kp])), rtol=1e-9)
+    # the horizontal loop, placed on the roll axis of this vehicle, rounded as in Table 1's preset
+    kp, kd = place_horizontal_poles(derived.attitude.roll, vehicle.inertia[0], 0.5, 1.25)
+    assert (derived.position.kp, derived.position.kd) == (round(kp, 3), round(kd, 3))
+    roll = derived.attitude.roll
+    roots = np.roots([vehicle.inertia[0], roll.kd, roll.kp, roll.kp * derived.position.kd,
+                      roll.kp * derived.position.kp])
+    pair = -0.625 + 1.25 * math.sqrt(0.75) * 1j
+    assert np.min(np.abs(roots - pair)) < 1e-3  # only the rounding moves it
+    assert np.all(roots.real < 0)
+
+
+def test_step_experiments_fly_the_vehicles_own_default_gains() -> None:
+    crazyflie = qp.Vehicle.preset("crazyflie2")
+    for axis in ("pitch", "x", "altitude"):
+        result = step_experiment(axis, 1.0 if axis != "pitch" else 0.1, vehicle=crazyflie)
+        assert not np.any(result.flight.column("saturated"))
+        assert result.info.overshoot_percent <= 2.0 and result.info.steady_state_error < 0.01

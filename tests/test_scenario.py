@@ -140,7 +140,7 @@ def test_a_full_scenario_round_trips(tmp_path: Path) -> None:
         avoidance: {method: paper, lookahead: 4, clearance: 0.5}
         guidance: {cruise_speed: 1.5, acceleration: 0.8, acceptance_radius: 0.2, hold: 1,
                    final_hover: 0, rate: 100}
-        controller: {preset: paper, position: {kp: 0.7}, outer_loop_rate: 250}
+        controller: {position: {kp: 0.7}, outer_loop_rate: 250}
         simulation: {dt: 0.002, time_limit: 60}
         """
     )

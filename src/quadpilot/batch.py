@@ -112,7 +112,8 @@ def fly_batch(
     ``setpoints`` is (N, 4) rows of ``[x, y, altitude, yaw]`` in ``"position"`` mode or (N, 3)
     rows of ``[roll, pitch, yaw]`` in ``"attitude"`` mode (thrust held at each vehicle's weight);
     ``states0`` is (12,) for all or (N, 12); ``vehicles``, ``controllers`` and ``environments``
-    are one for all or N.  Every ``record_every`` steps and at the end the states and the
+    are one for all or N (no controller: each vehicle's :meth:`~quadpilot.Controller.for_vehicle`).
+    Every ``record_every`` steps and at the end the states and the
     controller's outputs are recorded.  Vehicle j flies exactly as
     ``fly_to`` / ``hold_attitude`` would fly it alone: the same numbers, bit for bit.
     """
@@ -128,8 +129,8 @@ def fly_batch(
     fleet = [v for v in _each(vehicles, count, "vehicles") if isinstance(v, Vehicle)]
     worlds = [e if isinstance(e, Environment) else Environment()
               for e in _each(environments, count, "environments")]
-    laws = [c if isinstance(c, Controller) else Controller.preset("paper")
-            for c in _each(controllers, count, "controllers")]
+    laws = [c if isinstance(c, Controller) else Controller.for_vehicle(v)  # (fleet checked below)
+            for c, v in zip(_each(controllers, count, "controllers"), fleet, strict=False)]
     if len(fleet) != count:
         raise InputError("vehicles must be Vehicle objects")
     starts = np.asarray(states0, dtype=np.float64)

@@ -20,6 +20,31 @@ at −0.99 ± 0.84j, −1.08 and −79.  The linear unit steps show 0.8 % oversh
 and ωn with both overshoots under 1 %.  The altitude channel with tilt compensation is exactly
 ``ḧ = a`` (a double integrator), and kp = kd = 4 puts a double pole at −2 rad/s: critically
 damped, no overshoot, 2 % settling in 2.9 s.
+
+Table 1's gains are absolute torques (N·m/rad, N·m·s/rad) for the paper's body, whose moments of
+inertia are 4.856e-3 kg·m² about roll and pitch; on a 1.4e-5 kg·m² body (``crazyflie2``) they ask
+for hundreds of times the torque the rotors can give and saturate every step.  The gains derived
+for a vehicle (:meth:`Controller.for_vehicle`, what a scenario without ``controller: {preset:}``
+flies) keep the paper's design instead of its numbers:
+
+* inner loop: Kp and Kd of each axis scaled by that axis's moment of inertia over the paper
+  vehicle's, so that ``J s² + Kd s + Kp`` has the same roots, the same closed-loop attitude poles
+  as Table 1 gives the paper's vehicle;
+* horizontal loop: :func:`place_horizontal_poles` at ζ = 0.5, ωn = 1.25 rad/s on the roll axis,
+  rounded to three decimals as in ``paper``.  With the inner loop scaled per axis the quartic is
+  the paper vehicle's divided by a constant, so the placed gains are the same 0.586 and 1.238;
+* altitude loop: kp = kd = 4 (a double pole at −2 rad/s) as long as the rotors leave the vehicle
+  at least the paper vehicle's vertical headroom (:func:`vertical_headroom`: the upward
+  acceleration left at full thrust while tilted to ``max_tilt``, and the downward one at the
+  lowest rotor speed, at sea level and standard gravity: 7.18 m/s² for ``luukkonen2011``).  A
+  vehicle with less gets ωn² scaled down by the ratio (still critically damped), so that an
+  altitude error uses no larger a share of the available thrust; a vehicle that cannot hold its
+  altitude at the tilt limit, or cannot hover, is refused.
+
+For the paper's vehicle the derived gains are exactly ``paper``.
+:meth:`Controller.saturation_angle` tells how far a set of gains is from the vehicle's torque
+limits, and :meth:`Controller.misfit` refuses gains that saturate for a 1° attitude error (Table 1
+on ``crazyflie2`` saturates for 0.25° of pitch).
 """
 
 from __future__ import annotations
@@ -33,6 +58,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from quadpilot._types import NonNegative, Number, Positive
 from quadpilot.core import gains as G
+from quadpilot.core.atmosphere import STANDARD_GRAVITY
+from quadpilot.errors import InputError
+from quadpilot.vehicle import Vehicle
 
 
 class _Strict(BaseModel):
@@ -99,6 +127,52 @@ class Controller(_Strict):
         """The names of the built-in controllers."""
         return sorted(PRESETS)
 
+    @classmethod
+    def for_vehicle(cls, vehicle: Vehicle, overrides: Mapping[str, Any] | None = None
+                    ) -> Controller:
+        """The default controller of ``vehicle``: the paper's closed-loop design, with gains
+        derived for this vehicle's inertia and thrust (see the module's docstring), and
+        ``overrides`` merged in as for :meth:`preset`.  For the paper's vehicle
+        (``luukkonen2011``) it is exactly ``preset("paper")``.
+
+        Raises InputError for a vehicle that cannot hover or hold its altitude at the tilt limit.
+        """
+        extra = overrides or {}
+        tilt = cls.model_validate(_merged(PRESETS["paper"], extra)).position.max_tilt
+        return cls.model_validate(_merged(_derived(vehicle, tilt), extra))
+
+    def saturation_angle(self, vehicle: Vehicle) -> tuple[float, float, float]:
+        """For roll, pitch and yaw, the attitude error (rad) at which this controller's
+        proportional term alone asks for all the torque ``vehicle``'s rotors can give about hover
+        (sea level, standard gravity); infinite for a zero gain.
+
+        Table 1 on its own vehicle: 37°, 25° and 10°; on ``crazyflie2``: 0.38°, 0.25° and 0.38°.
+        """
+        roll_pitch, yaw = _torque_authority(vehicle)
+        gains = (self.attitude.roll.kp, self.attitude.pitch.kp, self.attitude.yaw.kp)
+        limits = (roll_pitch, roll_pitch, yaw)
+        return tuple(  # type: ignore[return-value]
+            limit / kp if kp > 0.0 else math.inf for limit, kp in zip(limits, gains, strict=True))
+
+    def misfit(self, vehicle: Vehicle) -> str | None:
+        """Why this controller cannot fly ``vehicle``, or None: the rotors must give the torque
+        its proportional terms ask for an attitude error of :data:`SMALLEST_SATURATION_ANGLE` on
+        every axis (:meth:`saturation_angle`), and :func:`vertical_headroom` must accept the
+        vehicle at the tilt limit."""
+        try:
+            vertical_headroom(vehicle, self.position.max_tilt)
+        except ValueError as error:
+            return str(error)
+        angles = self.saturation_angle(vehicle)
+        worst = min(range(3), key=lambda index: angles[index])
+        if angles[worst] >= SMALLEST_SATURATION_ANGLE:
+            return None
+        axis = ("roll", "pitch", "yaw")[worst]
+        gain = getattr(self.attitude, axis).kp
+        return (f"the {axis} gain kp = {gain:g} N·m/rad asks for more torque than the vehicle's "
+                f"rotors can give ({gain * angles[worst]:.3g} N·m about hover) for a {axis} error "
+                f"of {math.degrees(angles[worst]):.2g}°: it would saturate nearly every step")
+
     def outer_loop_every(self, dt: float) -> int:
         """How many steps of ``dt`` pass between position-loop updates."""
         if self.outer_loop_rate is None:
@@ -150,6 +224,81 @@ def place_horizontal_poles(
     kd = (2.0 * zeta_omega * beta + omega2 * alpha) / inner.kp
     kp = omega2 * beta / inner.kp
     return kp, kd
+
+
+def vertical_headroom(vehicle: Vehicle, max_tilt: float) -> float:
+    """The smallest vertical acceleration (m/s²) the rotors can add to a hover, at sea level with
+    standard gravity: up, at full thrust tilted to ``max_tilt`` (rad); down, at the lowest rotor
+    speed, level.  Infinite for unlimited rotors without a lower limit.
+
+    Raises InputError when the vehicle cannot hover or cannot hold its altitude at ``max_tilt``.
+    """
+    gravity = STANDARD_GRAVITY
+    top = math.inf if vehicle.rotor_speed_max is None else vehicle.rotor_speed_max
+    highest = 4.0 * vehicle.thrust_coefficient * top**2 / vehicle.mass
+    lowest = 4.0 * vehicle.thrust_coefficient * vehicle.rotor_speed_min**2 / vehicle.mass
+    ratio = highest / gravity
+    if lowest >= gravity:
+        raise InputError(
+            f"the vehicle cannot hover: at rotor_speed_min ({vehicle.rotor_speed_min:g} rad/s) "
+            f"its rotors lift {lowest / gravity:.3g} times its weight")
+    up = highest * math.cos(max_tilt) - gravity
+    if up <= 0.0:
+        raise InputError(
+            f"the vehicle cannot hold its altitude at the {math.degrees(max_tilt):g}° tilt limit: "
+            f"its thrust-to-weight ratio is {ratio:.3g}, below 1/cos(tilt) = "
+            f"{1.0 / math.cos(max_tilt):.3g}")
+    down = gravity - lowest
+    return min(up, down) if lowest > 0.0 else up
+
+
+def _torque_authority(vehicle: Vehicle) -> tuple[float, float]:
+    """The largest roll (= pitch) torque and yaw torque (N·m) the rotors can give about hover at
+    sea level with standard gravity, each alone."""
+    hover = vehicle.mass * STANDARD_GRAVITY / (4.0 * vehicle.thrust_coefficient)  # Ω², rad²/s²
+    top = math.inf if vehicle.rotor_speed_max is None else vehicle.rotor_speed_max**2
+    # the squared speeds of opposite rotors move by ±delta about hover
+    delta = max(min(top - hover, hover - vehicle.rotor_speed_min**2), 0.0)
+    roll_pitch = 2.0 * vehicle.thrust_coefficient * vehicle.arm_length * delta
+    yaw = 4.0 * vehicle.drag_coefficient * delta
+    return roll_pitch, yaw
+
+
+SMALLEST_SATURATION_ANGLE = math.radians(1.0)
+"""A controller whose torque saturates the rotors for a smaller attitude error cannot fly
+(:meth:`Controller.misfit`): Table 1 on its own vehicle saturates at 10° (yaw) at the least."""
+
+PAPER_VEHICLE = "luukkonen2011"
+"""The vehicle that Table 1's gains (preset ``paper``) were designed for."""
+
+HORIZONTAL_DESIGN = (0.5, 1.25)
+"""Damping and natural frequency (rad/s) of the horizontal pole pair, on the roll axis."""
+
+
+def _derived(vehicle: Vehicle, max_tilt: float) -> dict[str, Any]:
+    """The fields of :meth:`Controller.for_vehicle` before any override."""
+    paper = PRESETS["paper"]
+    reference = Vehicle.preset(PAPER_VEHICLE)
+    attitude = {}
+    for index, axis in enumerate(("roll", "pitch", "yaw")):
+        scale = vehicle.inertia[index] / reference.inertia[index]
+        attitude[axis] = {"kp": paper["attitude"][axis]["kp"] * scale,
+                          "kd": paper["attitude"][axis]["kd"] * scale}
+    kp, kd = place_horizontal_poles(PD.model_validate(attitude["roll"]), vehicle.inertia[0],
+                                    *HORIZONTAL_DESIGN)
+    headroom = vertical_headroom(vehicle, max_tilt)
+    design = vertical_headroom(reference, paper["position"]["max_tilt"])
+    altitude = dict(paper["altitude"])
+    if headroom < design:
+        # ωn² (= kp) in proportion to the headroom, critically damped: kd = 2 ωn
+        omega2 = altitude["kp"] * headroom / design
+        altitude = {"kp": omega2, "kd": 2.0 * math.sqrt(omega2)}
+    return {
+        "attitude": attitude,
+        "position": {"kp": round(kp, 3), "kd": round(kd, 3), "max_tilt": max_tilt},
+        "altitude": altitude,
+        "outer_loop_rate": paper["outer_loop_rate"],
+    }
 
 
 PRESETS: dict[str, dict[str, Any]] = {

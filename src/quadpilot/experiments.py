@@ -116,6 +116,7 @@ def step_experiment(
     :class:`~quadpilot.errors.FlightDiverged` only if the numbers do.  (A batch of one: see
     :func:`step_grid` for many controllers at once.)
     """
-    law = controller if controller is not None else Controller.preset("paper")
+    law = controller if controller is not None else Controller.for_vehicle(
+        vehicle if vehicle is not None else Vehicle.preset("luukkonen2011"))
     return step_grid(axis, [law], size, ideal=ideal, duration=duration, vehicle=vehicle,
                      environment=environment, dt=dt)[0]

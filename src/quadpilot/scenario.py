@@ -15,11 +15,19 @@ from typing import Annotated, Any, Literal
 
 import pydantic
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from quadpilot._types import NonNegative, Number, Positive
-from quadpilot.control import Controller
+from quadpilot.control import PAPER_VEHICLE, Controller
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError, describe_validation_error
 from quadpilot.vehicle import DEFAULT_PRESET, Vehicle
@@ -137,8 +145,11 @@ class Scenario(_Section):
     avoidance: Avoidance = Field(default_factory=Avoidance)
     guidance: Guidance = Field(default_factory=Guidance)
     controller: dict[str, Any] = Field(
-        default_factory=lambda: {"preset": "paper"},
-        description="'preset:' (default paper) and any gains overriding it",
+        default_factory=dict,
+        validate_default=True,  # the vehicle's default must fit it too
+        description="gains overriding the vehicle's default controller (Controller.for_vehicle: "
+                    "the paper's design scaled to the vehicle), or 'preset: paper' for Table 1's "
+                    "absolute gains, refused on a vehicle whose rotors cannot give them",
     )
     simulation: SimulationSettings = Field(default_factory=SimulationSettings)
 
@@ -150,8 +161,9 @@ class Scenario(_Section):
 
     @field_validator("controller")
     @classmethod
-    def _valid_controller(cls, spec: dict[str, Any]) -> dict[str, Any]:
-        _build_controller(spec)
+    def _valid_controller(cls, spec: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        vehicle = info.data.get("vehicle")  # absent when the vehicle itself is invalid
+        _build_controller(spec, _build_vehicle(vehicle if vehicle is not None else DEFAULT_PRESET))
         return spec
 
     @model_validator(mode="after")
@@ -194,7 +206,7 @@ class Scenario(_Section):
 
     def build_controller(self) -> Controller:
         """The Controller this scenario flies with."""
-        return _build_controller(self.controller)
+        return _build_controller(self.controller, self.build_vehicle())
 
     def guidance_steps(self) -> int:
         """Simulation steps per guidance decision."""
@@ -219,15 +231,27 @@ def _build_vehicle(spec: str | dict[str, Any]) -> Vehicle:
         raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
 
 
-def _build_controller(spec: dict[str, Any]) -> Controller:
+def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> Controller:
+    """Without 'preset:' the vehicle's default controller (:meth:`Controller.for_vehicle`), with
+    it the named preset's absolute gains; either with the spec's overrides, and refused when the
+    vehicle's rotors cannot give the torque it asks for small attitude errors."""
     fields = dict(spec)
-    preset = fields.pop("preset", "paper")
-    if not isinstance(preset, str):
+    preset = fields.pop("preset", None)
+    if preset is not None and not isinstance(preset, str):
         raise ValueError("preset must be a preset name")
     try:
-        return Controller.preset(preset, fields)
+        if preset is None:
+            controller = Controller.for_vehicle(vehicle, fields)
+        else:
+            controller = Controller.preset(preset, fields)
     except pydantic.ValidationError as error:
         raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
+    problem = controller.misfit(vehicle)
+    if problem is not None:
+        hint = (f"; preset {preset!r} holds absolute gains, for {PAPER_VEHICLE}: leave out "
+                "'preset' to fly the gains derived for this vehicle" if preset is not None else "")
+        raise ValueError(problem + hint)
+    return controller
 
 
 class _Dumper(yaml.SafeDumper):

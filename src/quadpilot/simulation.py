@@ -275,7 +275,7 @@ class Simulation:
     ) -> None:
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
-        self.controller = controller if controller is not None else Controller.preset("paper")
+        self.controller = controller if controller is not None else Controller.for_vehicle(vehicle)
         if not (math.isfinite(dt) and dt > 0.0):
             raise InputError(f"dt must be a positive number of seconds, got {dt}")
         self.dt = dt
