@@ -22,8 +22,9 @@ and ωn with both overshoots under 1 %.  The altitude channel with tilt compensa
 damped, no overshoot, 2 % settling in 2.9 s.
 
 Table 1's gains are absolute torques (N·m/rad, N·m·s/rad) for the paper's body, whose moments of
-inertia are 4.856e-3 kg·m² about roll and pitch; on a 1.4e-5 kg·m² body (``crazyflie2``) they ask
-for hundreds of times the torque the rotors can give and saturate every step.  The gains derived
+inertia are 4.856e-3 kg·m² about roll and pitch; on a 1.4e-5 kg·m² body (``crazyflie2``), whose
+rotors give a hundredth of the torque, they saturate the rotors for a quarter of a degree of pitch
+error, nearly every step.  The gains derived
 for a vehicle (:meth:`Controller.for_vehicle`, what a scenario without ``controller: {preset:}``
 flies) keep the paper's design instead of its numbers:
 
@@ -32,13 +33,14 @@ flies) keep the paper's design instead of its numbers:
   as Table 1 gives the paper's vehicle;
 * horizontal loop: :func:`place_horizontal_poles` at ζ = 0.5, ωn = 1.25 rad/s on the roll axis,
   rounded to three decimals as in ``paper``.  With the inner loop scaled per axis the quartic is
-  the paper vehicle's divided by a constant, so the placed gains are the same 0.586 and 1.238;
+  the paper vehicle's times a constant, so the placed gains are the same 0.586 and 1.238;
 * altitude loop: kp = kd = 4 (a double pole at −2 rad/s) as long as the rotors leave the vehicle
   at least the paper vehicle's vertical headroom (:func:`vertical_headroom`: the upward
   acceleration left at full thrust while tilted to ``max_tilt``, and the downward one at the
   lowest rotor speed, at sea level and standard gravity: 7.18 m/s² for ``luukkonen2011``).  A
-  vehicle with less gets ωn² scaled down by the ratio (still critically damped), so that an
-  altitude error uses no larger a share of the available thrust; a vehicle that cannot hold its
+  vehicle with less gets ωn² scaled down by the ratio (still critically damped), so that the
+  largest altitude error flown without reaching a thrust limit, headroom/kp, stays the paper
+  vehicle's 1.8 m; a vehicle that cannot hold its
   altitude at the tilt limit, or cannot hover, is refused.
 
 For the paper's vehicle the derived gains are exactly ``paper``.
