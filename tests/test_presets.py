@@ -93,11 +93,11 @@ def test_table_1_on_the_crazyflie_is_refused_with_a_way_out() -> None:
     assert "0.25°" in message
     assert "leave out 'preset'" in message
     assert qp.Controller.preset("paper").misfit(qp.Vehicle.preset("crazyflie2")) is not None
-    # gains overriding the vehicle's own default are held to the same rule
-    roll = re.escape("cf.yaml: controller: the roll gain kp = 0.8 N·m/rad")
-    with pytest.raises(qp.InputError, match=roll):
-        parse_scenario(text.replace("{preset: paper}", "{attitude: {roll: {kp: 0.8, kd: 0.4}}}"),
-                       "cf.yaml")
+    # gains written out on the vehicle's own default are the user's: flown as written
+    own = parse_scenario(text.replace("{preset: paper}", "{attitude: {roll: {kp: 0.8, kd: 0.4}}}"),
+                         "cf.yaml").build_controller()
+    assert own.attitude.roll == qp.Controller.preset("paper").attitude.roll
+    assert own.misfit(qp.Vehicle.preset("crazyflie2")) is not None
 
 
 def test_table_1_stays_allowed_where_the_rotors_can_give_it() -> None:

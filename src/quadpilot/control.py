@@ -45,8 +45,11 @@ flies) keep the paper's design instead of its numbers:
 
 For the paper's vehicle the derived gains are exactly ``paper``.
 :meth:`Controller.saturation_angle` tells how far a set of gains is from the vehicle's torque
-limits, and :meth:`Controller.misfit` refuses gains that saturate for a 1° attitude error (Table 1
-on ``crazyflie2`` saturates for 0.25° of pitch).
+limits, and :meth:`Controller.misfit` says why gains cannot fly a vehicle, for instance because
+they saturate the rotors for less than 1° of attitude error (Table 1 on ``crazyflie2``: 0.25° of
+pitch).  A scenario that names ``preset: paper`` is refused on a vehicle the preset does not fit,
+with the way out in the message; gains a scenario writes out on the vehicle's default are flown
+as written.
 """
 
 from __future__ import annotations

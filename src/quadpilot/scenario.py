@@ -148,8 +148,9 @@ class Scenario(_Section):
         default_factory=dict,
         validate_default=True,  # the vehicle's default must fit it too
         description="gains overriding the vehicle's default controller (Controller.for_vehicle: "
-                    "the paper's design scaled to the vehicle), or 'preset: paper' for Table 1's "
-                    "absolute gains, refused on a vehicle whose rotors cannot give them",
+                    "the paper's design scaled to the vehicle); with 'preset: paper' overriding "
+                    "Table 1's absolute gains instead, refused on a vehicle whose rotors cannot "
+                    "give them",
     )
     simulation: SimulationSettings = Field(default_factory=SimulationSettings)
 
@@ -233,8 +234,8 @@ def _build_vehicle(spec: str | dict[str, Any]) -> Vehicle:
 
 def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> Controller:
     """Without 'preset:' the vehicle's default controller (:meth:`Controller.for_vehicle`), with
-    it the named preset's absolute gains; either with the spec's overrides, and refused when the
-    vehicle's rotors cannot give the torque it asks for small attitude errors."""
+    it the named preset's absolute gains, refused where they do not fit the vehicle
+    (:meth:`Controller.misfit`); either way with the spec's gains merged in."""
     fields = dict(spec)
     preset = fields.pop("preset", None)
     if preset is not None and not isinstance(preset, str):
@@ -246,11 +247,13 @@ def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> Controller:
             controller = Controller.preset(preset, fields)
     except pydantic.ValidationError as error:
         raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
-    problem = controller.misfit(vehicle)
+    # a preset's absolute numbers must not be flown silently on a vehicle they cannot fly; gains
+    # written out on the vehicle's own default are flown as written
+    problem = controller.misfit(vehicle) if preset is not None else None
     if problem is not None:
-        hint = (f"; preset {preset!r} holds absolute gains, for {PAPER_VEHICLE}: leave out "
-                "'preset' to fly the gains derived for this vehicle" if preset is not None else "")
-        raise ValueError(problem + hint)
+        raise ValueError(f"{problem}; preset {preset!r} holds absolute gains, for "
+                         f"{PAPER_VEHICLE}: leave out 'preset' to fly the gains derived for this "
+                         "vehicle")
     return controller
 
 
