@@ -157,6 +157,11 @@ def test_a_vehicle_the_design_cannot_fly_is_refused(overrides: dict[str, float],
         qp.Controller.for_vehicle(vehicle)
     with pytest.raises(qp.InputError, match=r"^square\.yaml: controller: the vehicle cannot"):
         _square({"preset": PAPER_VEHICLE, **overrides})
+    # with Table 1 named the message is the same: leaving out the preset would not help
+    with pytest.raises(qp.InputError) as caught:
+        _square({"preset": PAPER_VEHICLE, **overrides}, {"preset": "paper"})
+    assert re.search(r"^square\.yaml: controller: the vehicle cannot", str(caught.value))
+    assert "leave out" not in str(caught.value)
 
 
 def test_a_lower_tilt_limit_lets_a_weak_vehicle_fly() -> None:

@@ -250,11 +250,14 @@ def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> Controller:
     # a preset's absolute numbers must not be flown silently on a vehicle they cannot fly; gains
     # written out on the vehicle's own default are flown as written
     problem = controller.misfit(vehicle) if preset is not None else None
-    if problem is not None:
-        raise ValueError(f"{problem}; preset {preset!r} holds absolute gains, for "
-                         f"{PAPER_VEHICLE}: leave out 'preset' to fly the gains derived for this "
-                         "vehicle")
-    return controller
+    if problem is None:
+        return controller
+    try:
+        Controller.for_vehicle(vehicle)
+    except InputError:  # no gains can fly it: the problem is the vehicle
+        raise ValueError(problem) from None
+    raise ValueError(f"{problem}; preset {preset!r} holds absolute gains, for {PAPER_VEHICLE}: "
+                     "leave out 'preset' to fly the gains derived for this vehicle")
 
 
 class _Dumper(yaml.SafeDumper):
