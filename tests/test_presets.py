@@ -44,9 +44,9 @@ def _thrust_limited(flight: qp.Flight, vehicle: qp.Vehicle) -> np.ndarray:
 @pytest.mark.parametrize("preset", qp.Vehicle.presets())
 def test_each_vehicle_flies_the_square_with_its_default_controller(preset: str) -> None:
     scenario = _square(preset)
-    result = qp.fly(scenario)
-    flight = getattr(result, "flight", result)  # a Mission holding the log, or the log itself
-    summary = result.summary()
+    mission = qp.fly(scenario)
+    flight = mission.flight
+    summary = mission.summary()
     assert summary["status"] == "completed"
     assert summary["reached_all_waypoints"]
     assert summary["rms_cross_track_m"] <= 0.05
