@@ -90,6 +90,10 @@ BAD_FILES = [
      "appears twice"),
     ("guidance faster than the loop", GOOD + "guidance: {rate: 5000}\n", "guidance.rate",
      "faster than the simulation step"),
+    ("a name that is a path", GOOD.replace("name: test", "name: ../../elsewhere"), "name",
+     "'../../elsewhere' cannot name the output folder"),
+    ("a name that is nothing", GOOD.replace("name: test", "name: ' '"), "name",
+     "cannot name the output folder"),
     ("acceleration beyond the tilt limit", GOOD + "guidance: {acceleration: 10}\n",
      "guidance.acceleration", "10 m/s² is more than the tilt limit can give: "
      "controller.position.max_tilt = 30° allows at most g·tan(30°) = 5.66 m/s²"),

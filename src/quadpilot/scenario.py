@@ -166,6 +166,14 @@ class Scenario(_Section):
     )
     simulation: SimulationSettings = Field(default_factory=SimulationSettings)
 
+    @field_validator("name")
+    @classmethod
+    def _folder_name(cls, name: str) -> str:
+        if name.strip() in ("", ".", "..") or "/" in name or "\\" in name:
+            raise ValueError(f"{name!r} cannot name the output folder quadpilot-out/<name>: "
+                             "use a name without '/' or '\\', not '', '.' or '..'")
+        return name
+
     @field_validator("vehicle")
     @classmethod
     def _valid_vehicle(cls, spec: str | dict[str, Any]) -> str | dict[str, Any]:
