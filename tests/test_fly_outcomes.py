@@ -179,3 +179,7 @@ def test_ctrl_c_is_a_keyboard_interrupt_for_library_callers(
         qp.fly(parse_scenario(HOP, "hop"))
     mission = stop.value.mission  # type: ignore[attr-defined]
     assert mission.status == "interrupted" and len(mission.flight) > 10
+    import pickle
+
+    sent = pickle.loads(pickle.dumps(stop.value))  # as from a sweep's worker process
+    assert type(sent) is KeyboardInterrupt and str(sent) == mission.message

@@ -152,6 +152,10 @@ class FlightInterrupted(KeyboardInterrupt):
         super().__init__(mission.message)
         self.mission = mission
 
+    def __reduce__(self) -> tuple[type[KeyboardInterrupt], tuple[Any, ...]]:
+        # sent from a worker process it arrives as a plain KeyboardInterrupt, without the log
+        return KeyboardInterrupt, self.args
+
 
 def _track(flight: Flight) -> np.ndarray:
     """The track as (n, 3) rows of [x, y, altitude], m."""
