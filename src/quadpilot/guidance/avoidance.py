@@ -16,6 +16,7 @@ import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from quadpilot.guidance.reference import reference_length
 from quadpilot.scenario import Scenario
 
 # Each corner of a grown hurdle is a circular arc of radius = clearance, drawn as QUADRANT_SEGMENTS
@@ -147,17 +148,10 @@ class HurdleMap:
         return [(float(nodes[i][0]), float(nodes[i][1])) for i in reversed(path)]
 
     def reference_length(self) -> float | None:
-        """The horizontal length of the shortest route from the first waypoint through every
-        other in order that keeps the clearance (None if some leg has no way through)."""
-        total = 0.0
-        waypoints = self.scenario.waypoints
-        for here, there in itertools.pairwise(waypoints):
-            hurdles = self.relevant(min(here[2], there[2]))
-            route = self.shortest_route((here[0], here[1]), (there[0], there[1]), hurdles)
-            if route is None:
-                return None
-            total += route_length(route)
-        return total
+        """The reference of ``path_ratio``: the exact shortest route through the waypoints around
+        the hurdles grown by true circular buffers, computed independently of this planner (see
+        :func:`quadpilot.guidance.reference.reference_length`)."""
+        return reference_length(self.scenario)
 
 
 def route_length(route: Sequence[Point]) -> float:
@@ -167,11 +161,10 @@ def route_length(route: Sequence[Point]) -> float:
 
 @dataclass(frozen=True)
 class PaperDetection:
-    """A detection by the paper's test: the look-ahead point and the hurdle and edge it flagged."""
+    """A detection by the paper's test: the look-ahead point and the hurdle it flagged."""
 
     lookahead: Point
     hurdle: int
-    edge: int
 
 
 def paper_lookahead(current: Point, previous: Point, distance: float) -> Point | None:
@@ -211,7 +204,7 @@ def paper_detect(point: Point, scenario: Scenario, skip: set[int], threshold: fl
                 intercept = y1 - gradient * x1
                 residual = yn - gradient * xn - intercept
             if abs(residual) < threshold:
-                return PaperDetection((xn, yn), index, edge)
+                return PaperDetection((xn, yn), index)
     return None
 
 
