@@ -12,7 +12,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import quadpilot as qp
+from quadpilot.guidance import reference
 from quadpilot.guidance.avoidance import (
+    QUADRANT_SEGMENTS,
     HurdleMap,
     paper_detect,
     paper_lookahead,
@@ -31,7 +33,12 @@ def with_method(scenario: Scenario, method: str) -> Scenario:
 
 
 def test_the_suite_has_the_cases_the_issue_names() -> None:
-    assert len(SUITE) >= 10
+    assert [path.stem for path in SUITE] == [
+        "01-block-across-leg", "02-rotated-block-diagonal", "03-leg-due-east",
+        "04-two-in-series", "05-l-shape", "06-u-shape", "07-pillar-field", "08-wall-with-gap",
+        "09-hurdle-after-turn", "10-square-with-hurdles", "11-touching-hurdles"]
+    counts = [len(qp.load_scenario(path).hurdles) for path in SUITE]
+    assert counts == [1, 1, 1, 2, 1, 1, 9, 2, 1, 3, 3]
 
 
 @pytest.mark.parametrize("path", SUITE, ids=[path.stem for path in SUITE])
@@ -112,16 +119,107 @@ def _tangent_and_arc(start: float, end: float, near: float, side: float, radius:
     return 2 * (tangent + radius * arc) + side
 
 
-@pytest.mark.parametrize(("side", "radius"), [(4.0, 1.0), (2.0, 0.5), (6.0, 2.0)])
-def test_reference_length_against_the_tangent_and_arc_detour(side: float, radius: float) -> None:
+def _square(side: float, radius: float) -> Scenario:
     near = 10.0 - side / 2
     text = (f"waypoints: [[0, 0, 10], [20, 0, 10]]\navoidance: {{clearance: {radius}}}\n"
             f"hurdles: [{{vertices: [[{near}, {-side / 2}], [{near + side}, {-side / 2}], "
             f"[{near + side}, {side / 2}], [{near}, {side / 2}]]}}]\n")
-    exact = _tangent_and_arc(0.0, 20.0, near, side, radius)
-    reference = HurdleMap(parse_scenario(text, "square")).reference_length()
-    assert reference is not None
-    assert exact <= reference <= exact + 0.01  # the grown outline contains the exact arcs
+    return parse_scenario(text, "square")
+
+
+@pytest.mark.parametrize(("side", "radius"), [(4.0, 1.0), (2.0, 0.5), (6.0, 2.0)])
+def test_reference_length_is_the_exact_tangent_and_arc_detour(side: float, radius: float) -> None:
+    scenario = _square(side, radius)
+    exact = _tangent_and_arc(0.0, 20.0, 10.0 - side / 2, side, radius)
+    assert reference.reference_length(scenario) == pytest.approx(exact, rel=1e-12)
+    assert HurdleMap(scenario).reference_length() == pytest.approx(exact, rel=1e-12)
+    # the planner flies round the circumscribed polygon: a little longer, never shorter
+    planned = HurdleMap(scenario).shortest_route((0.0, 0.0), (20.0, 0.0), (0,))
+    assert planned is not None
+    assert exact < route_length(planned) < exact / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+
+
+def _tangent(point: tuple[float, float], centre: tuple[float, float], radius: float,
+             side: float) -> tuple[float, float]:
+    """The tangent from ``point`` to the circle: its length and the angle of its touch point
+    (``side`` −1 or +1 picks one of the two)."""
+    distance = math.dist(point, centre)
+    facing = math.atan2(point[1] - centre[1], point[0] - centre[0])
+    return math.sqrt(distance**2 - radius**2), facing + side * math.acos(radius / distance)
+
+
+def test_a_detour_round_one_corner_is_two_tangents_and_an_arc() -> None:
+    apex, radius = (10.0, 1.0), 2.0
+    start, goal = (0.0, 0.0), (20.0, 3.0)
+    from_start, touch_start = _tangent(start, apex, radius, -1.0)  # over the top
+    to_goal, touch_goal = _tangent(goal, apex, radius, +1.0)
+    turn = (touch_start - touch_goal) % (2 * math.pi)  # clockwise round the apex
+    exact = from_start + to_goal + radius * turn
+    route = reference.shortest_route(start, goal, [[apex, (7.0, -8.0), (13.0, -8.0)]], radius)
+    assert route is not None and route.length == pytest.approx(exact, rel=1e-12)
+    assert [piece.centre for piece in route.pieces] == [None, apex, None]
+    assert route.pieces[1].sweep == pytest.approx(-turn, rel=1e-12)
+    assert route.pieces[0].length == pytest.approx(from_start, rel=1e-12)
+
+
+def test_overlapping_hurdles_are_passed_as_their_union() -> None:
+    # three blocks that touch and overlap (suite case 11); the route hugs the lower two corners
+    blocks = [[(8.0, -3.0), (11.0, -3.0), (11.0, 0.0), (8.0, 0.0)],
+              [(8.0, 0.0), (11.0, 0.0), (11.0, 3.0), (8.0, 3.0)],
+              [(10.0, -1.0), (14.0, -1.0), (14.0, 5.0), (10.0, 5.0)]]
+    union = shapely.unary_union([shapely.Polygon(block) for block in blocks])
+    outline = [(float(x), float(y)) for x, y in list(union.exterior.coords)[:-1]]
+    start, goal, radius = (0.0, 0.0), (25.0, 0.0), 1.0
+    merged = reference.shortest_route(start, goal, blocks, radius)
+    single = reference.shortest_route(start, goal, [outline], radius)
+    first, last = (8.0, -3.0), (11.0, -3.0)  # counter-clockwise round both, then to the goal
+    from_start, _ = _tangent(start, first, radius, 0.0)
+    to_goal, _ = _tangent(goal, last, radius, 0.0)
+    heading_in = math.atan2(first[1], first[0]) - math.asin(radius / math.dist(start, first))
+    heading_out = (math.atan2(goal[1] - last[1], goal[0] - last[0])
+                   + math.asin(radius / math.dist(goal, last)))
+    exact = from_start + 3.0 + to_goal + radius * (heading_out - heading_in)
+    assert merged is not None and single is not None
+    assert merged.length == pytest.approx(exact, rel=1e-12)
+    assert single.length == pytest.approx(exact, rel=1e-12)
+
+
+def test_a_worse_route_scores_above_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a planner that keeps three times the clearance flies a safe but longer route: path_ratio must
+    # show it (a reference from the planner's own graph would say 1.000)
+    scenario = qp.load_scenario(SUITE[0])
+    wide = scenario.model_copy(update={"avoidance": scenario.avoidance.model_copy(
+        update={"clearance": 3.0 * scenario.avoidance.clearance})})
+    planner = HurdleMap.shortest_route
+    wide_map = HurdleMap(wide)
+
+    def longer(self: HurdleMap, start: tuple[float, float], end: tuple[float, float],
+               hurdles: tuple[int, ...]) -> list[tuple[float, float]] | None:
+        return planner(wide_map, start, end, hurdles)
+
+    exact = reference.reference_length(scenario)
+    assert exact is not None
+    worse = wide_map.shortest_route((0.0, 0.0), (20.0, 0.0), (0,))
+    assert worse is not None and route_length(worse) / exact > 1.05
+    monkeypatch.setattr(HurdleMap, "shortest_route", longer)
+    summary = qp.fly(scenario).summary()
+    assert summary["reached_all_waypoints"] and not summary["collided"]
+    assert summary["reference_length_m"] == pytest.approx(exact)
+    assert summary["path_ratio"] > 1.05
+
+
+@pytest.mark.parametrize("path", SUITE, ids=[path.stem for path in SUITE])
+def test_the_grown_hurdles_contain_the_true_circular_buffer(path: Path) -> None:
+    scenario = qp.load_scenario(path)
+    hurdle_map = HurdleMap(scenario)
+    clearance = scenario.avoidance.clearance
+    for footprint, grown in zip(hurdle_map.footprints, hurdle_map.grown, strict=True):
+        true_buffer = footprint.buffer(clearance * (1 - 1e-9), quad_segs=256)
+        assert grown.contains(true_buffer)
+        # exactly: no point of the grown outline is nearer the footprint than the clearance
+        assert shapely.distance(grown.exterior, footprint) >= clearance * (1 - 1e-12)
+        # the test has teeth: shapely's own (inscribed) buffer would fail it
+        assert not footprint.buffer(clearance, quad_segs=QUADRANT_SEGMENTS).contains(true_buffer)
 
 
 def test_a_clear_route_has_the_straight_reference() -> None:
