@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,6 +15,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import quadpilot as qp
+from quadpilot.core import trajectory as T
 from quadpilot.guidance import reference
 from quadpilot.guidance.avoidance import (
     QUADRANT_SEGMENTS,
@@ -21,7 +25,12 @@ from quadpilot.guidance.avoidance import (
     paper_new_waypoint,
     route_length,
 )
-from quadpilot.guidance.waypoints import WaypointFollower
+from quadpilot.guidance.waypoints import (
+    Detection,
+    GeometricAvoider,
+    GiveUp,
+    WaypointFollower,
+)
 from quadpilot.scenario import Hurdle, Scenario, parse_scenario
 
 SUITE = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "suite").glob("*.yaml"))
@@ -363,3 +372,154 @@ def test_no_way_to_the_first_waypoint_hovers_at_the_start() -> None:
     assert follower.failure is not None and follower.reached == []
     assert steps == round(guidance.final_hover / simulation.dt)
     assert np.abs(simulation.state[:3] - state0[:3]).max() < 1e-9
+
+
+class Pushed(qp.Simulation):
+    """A simulation whose controller has a deliberate offset: the set-point it flies is
+    ``push(t, position)`` (metres north, east) off the one guidance asked for, so the vehicle is
+    pushed off the route while guidance believes it on it."""
+
+    def __init__(self, *args: Any,
+                 push: Callable[[float, np.ndarray], tuple[float, float]], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.push = push
+
+    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> None:
+        north, east = self.push(self.time, self.state[:2])
+        if north or east:
+            leg = leg.copy()
+            leg[T.LEG_START] += north
+            leg[T.LEG_START + 1] += east
+        super().run_leg(leg, since_start, steps)
+
+
+def east(distance: float, since: float, until: float
+         ) -> Callable[[float, np.ndarray], tuple[float, float]]:
+    return lambda t, _: (0.0, distance if since <= t < until else 0.0)
+
+
+@dataclass
+class PushedFlight:
+    follower: WaypointFollower
+    avoider: GeometricAvoider
+    positions: dict[float, tuple[float, float, float]]  # at every guidance decision
+    min_clearance: float
+    time: float
+
+
+def fly_pushed(scenario: Scenario, push: Callable[[float, np.ndarray], tuple[float, float]],
+               limit: float = 120.0
+               ) -> PushedFlight:
+    hurdle_map = HurdleMap(scenario)
+    avoider = GeometricAvoider(hurdle_map, scenario.avoidance.lookahead)
+    state0 = np.zeros(12)
+    state0[:3] = scenario.start[0], scenario.start[1], -scenario.start[2]
+    simulation = Pushed(scenario.build_vehicle(), state0, controller=scenario.build_controller(),
+                        dt=scenario.simulation.dt, push=push)
+    follower = WaypointFollower(simulation, [scenario.start, *scenario.waypoints],
+                                scenario.guidance, tick=scenario.guidance_steps(),
+                                avoider=avoider)
+    positions: dict[float, tuple[float, float, float]] = {}
+    while simulation.time < limit:
+        state = simulation.state
+        position = (float(state[0]), float(state[1]), float(-state[2]))
+        positions[simulation.time] = position
+        decision = follower.decide(simulation.time, position)
+        if decision is None:
+            break
+        simulation.run_leg(decision.leg, decision.since_start, decision.steps)
+    track = shapely.points(np.array(list(positions.values()))[:, :2])
+    clearance = min(float(shapely.distance(track, footprint).min())
+                    for footprint in hurdle_map.footprints)
+    return PushedFlight(follower, avoider, positions, clearance, simulation.time)
+
+
+def _in_flight(avoider: GeometricAvoider) -> list[Detection]:
+    return [d for d in avoider.detections if d.lookahead is not None]  # the monitor's
+
+
+def test_a_push_into_the_clearance_band_is_recovered_from_the_vehicles_position() -> None:
+    scenario = qp.load_scenario(SUITE[0])  # the route passes the block's south side at 1 m
+    flight = fly_pushed(scenario, east(0.6, 12.0, 14.0))  # 0.6 m toward the block
+    fired = _in_flight(flight.avoider)
+    assert len(fired) == 1 and fired[0].hurdles == (0,)
+    assert flight.follower.failure is None and len(flight.follower.reached) == 2
+    assert flight.min_clearance < 0.75  # it really was pushed into the band
+    assert flight.min_clearance > 0.5
+    # the new plan starts where the vehicle came to rest, not at the stopped set-point
+    replanned = [start for start, _ in flight.follower.legs
+                 if start not in [end for _, end in flight.follower.legs]]
+    assert len(replanned) == 2  # the take-off and the replan
+    assert replanned[1] in flight.positions.values()
+    assert flight.time < 45.0
+
+
+@pytest.mark.parametrize("push", [0.35, 0.6, 0.9])
+def test_a_steady_push_does_not_make_the_avoider_stop_at_every_tick(push: float) -> None:
+    scenario = qp.load_scenario(SUITE[0])
+    flight = fly_pushed(scenario, east(push, 12.0, 40.0))
+    fired = _in_flight(flight.avoider)
+    assert 1 <= len(fired) <= 2
+    assert flight.follower.failure is None and len(flight.follower.reached) == 2
+    assert flight.min_clearance > 0.0
+    assert flight.time < 75.0
+
+
+def test_a_push_that_keeps_winning_ends_no_route_with_the_reason() -> None:
+    # pushed ever nearer, faster than the vehicle gets on: the avoider gives up, it never loops
+    scenario = qp.load_scenario(SUITE[0])
+
+    def toward_the_block(t: float, position: np.ndarray) -> tuple[float, float]:
+        toward = np.array([10.0, 0.0]) - position
+        distance = min(max(0.0, 0.2 * (t - 12.0)), 2.0)
+        north, east = toward / np.linalg.norm(toward) * distance
+        return float(north), float(east)
+
+    flight = fly_pushed(scenario, toward_the_block)
+    follower, avoider = flight.follower, flight.avoider
+    assert follower.failure is not None
+    assert "pushed within" in follower.failure and "'block'" in follower.failure
+    assert "without getting nearer waypoint [20.0, 0.0, 10.0]" in follower.failure
+    assert avoider.stalls == avoider.max_stalls + 1
+    assert len(_in_flight(avoider)) == avoider.replans <= avoider.max_stalls + 3
+    assert flight.time < 60.0  # then it hovers final_hover and is done
+
+
+def test_the_monitor_fires_once_per_entry_into_the_band() -> None:
+    scenario = qp.load_scenario(SUITE[0])  # block [8, 12] × [−2, 2], clearance 1
+    avoider = GeometricAvoider(HurdleMap(scenario), 5.0)
+    target = (20.0, 0.0, 10.0)
+    leg_end = (12.0, -3.0, 10.0)
+
+    def at(y: float) -> object:
+        return avoider.monitor(0.0, (8.0, y, 10.0), (7.9, y, 10.0), leg_end, target)
+
+    assert at(-3.0) is None  # on the route: 1 m clear
+    assert at(-2.8) is None  # within the clearance, outside the band (0.75 m)
+    assert at(-2.7) == [target]  # into the band: stop and plan again
+    assert at(-2.7) is None and at(-2.6) is None  # the same push does not fire every tick
+    assert at(-2.4) == [target]  # a quarter of the clearance deeper: it does
+    assert at(-2.9) is None and at(-2.7) is None  # not yet back beyond the clearance
+    assert at(-3.05) is None
+    assert at(-2.7) == [target]  # a new entry
+    assert at(-2.4) == [target]
+    assert avoider.stalls == 3  # none of them got nearer the waypoint
+    assert at(-3.05) is None
+    result = at(-2.7)
+    assert isinstance(result, GiveUp) and "4 times without getting nearer" in result.reason
+    assert avoider.replans == 5
+    avoider.reached(1)
+    assert avoider.stalls == 0
+
+
+def test_a_plan_from_inside_the_grown_hurdle_first_flies_straight_out() -> None:
+    scenario = qp.load_scenario(SUITE[0])
+    avoider = GeometricAvoider(HurdleMap(scenario), 5.0)
+    points = avoider.plan((10.0, -2.6, 10.0), (20.0, 0.0, 10.0), 0.0)
+    assert points is not None
+    out = points[0]
+    assert out[0] == pytest.approx(10.0) and -3.01 < out[1] < -3.0  # just outside, due south
+    route = shapely.LineString([(10.0, -2.6), *[(p[0], p[1]) for p in points]])
+    assert shapely.distance(shapely.LineString([p[:2] for p in points]),
+                            scenario.hurdles[0].polygon()) >= 1.0 - 1e-9
+    assert route.length < 12.0

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.ops
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -28,6 +29,8 @@ _CIRCUMSCRIBE = 1.0 / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
 # Segments may run along the edges of a grown hurdle: they are tested against the grown hurdles
 # shrunk by this much, so that rounding cannot make a touching segment look blocked.
 _TOUCH = 1e-6
+# A vehicle pushed inside a grown hurdle first flies straight out to this far beyond its outline.
+_ESCAPE = 1e-3
 
 Point = tuple[float, float]
 
@@ -52,7 +55,6 @@ class HurdleMap:
         self.tops = [math.inf if hurdle.height is None else hurdle.height + self.clearance
                      for hurdle in scenario.hurdles]
         self._cache: dict[tuple[int, ...], Obstacles] = {}
-        self._cores: dict[int, shapely.Polygon] = {}
 
     @staticmethod
     def _grow(footprint: shapely.Polygon, distance: float) -> shapely.Polygon:
@@ -95,19 +97,32 @@ class HurdleMap:
         line = shapely.LineString([start, end]) if start != end else shapely.Point(start)
         return [i for i in hurdles if self.grown[i].buffer(-_TOUCH).intersects(line)]
 
-    def strayed(self, start: Point, end: Point, hurdles: tuple[int, ...]) -> list[int]:
-        """Which of ``hurdles`` the segment comes closer to than three quarters of the clearance:
-        the in-flight test, with room for the tracking error of a route along the grown edges."""
-        if start == end:
-            return []
-        line = shapely.LineString([start, end])
-        return [i for i in hurdles if self._core(i).intersects(line)]
+    def clearance_ahead(self, start: Point, end: Point, hurdles: tuple[int, ...]
+                        ) -> tuple[float, list[int]]:
+        """The least distance from the segment ``start``–``end`` to the footprints of
+        ``hurdles`` (∞ if none), and which of them come within 1 mm of it."""
+        if not hurdles:
+            return math.inf, []
+        line = shapely.LineString([start, end]) if start != end else shapely.Point(start)
+        distances = [float(shapely.distance(line, self.footprints[i])) for i in hurdles]
+        least = min(distances)
+        return least, [i for i, d in zip(hurdles, distances, strict=True) if d <= least + 1e-3]
 
-    def _core(self, hurdle: int) -> shapely.Polygon:
-        if hurdle not in self._cores:
-            self._cores[hurdle] = self._grow(self.footprints[hurdle], 0.75 * self.clearance)
-            shapely.prepare(self._cores[hurdle])
-        return self._cores[hurdle]
+    def escape(self, point: Point, hurdles: tuple[int, ...]) -> Point | None:
+        """The nearest point just outside the grown ``hurdles`` to ``point``: ``point`` itself
+        if it is outside them, None if the way out ends in another grown hurdle."""
+        location = shapely.Point(point)
+        for polygon in self.obstacles(hurdles).merged:
+            if not polygon.buffer(-_TOUCH).contains(location):
+                continue
+            nearest = shapely.ops.nearest_points(polygon.boundary, location)[0]
+            out = np.array([nearest.x - point[0], nearest.y - point[1]])
+            norm = float(np.linalg.norm(out))
+            step = out / norm if norm > 0.0 else np.zeros(2)
+            candidate = (float(nearest.x + _ESCAPE * step[0]),
+                         float(nearest.y + _ESCAPE * step[1]))
+            return candidate if self.inside(candidate, hurdles) is None else None
+        return point
 
     def inside(self, point: Point, hurdles: tuple[int, ...]) -> int | None:
         """The first of ``hurdles`` whose grown outline contains ``point``, if any."""

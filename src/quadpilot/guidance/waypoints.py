@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -14,11 +14,20 @@ from quadpilot.guidance.avoidance import (
     paper_detect,
     paper_lookahead,
     paper_new_waypoint,
+    route_length,
 )
 from quadpilot.scenario import Guidance, Scenario
 from quadpilot.simulation import Simulation
 
 Point3 = tuple[float, float, float]
+
+# After a stop the avoider asked for, the follower waits until the vehicle moves slower than
+# SETTLED_SPEED (m/s), or SETTLE_TIME seconds have passed, before it plans from where it is.
+SETTLED_SPEED = 0.1
+SETTLE_TIME = 3.0
+# A replan in flight counts as progress when the way left to the waypoint is this much shorter
+# than at the last one that did, m.
+PROGRESS = 1.0
 
 
 @dataclass(frozen=True)
@@ -49,9 +58,11 @@ class Avoider(Protocol):
         None if there is no way."""
 
     def monitor(self, now: float, position: Point3, previous: Point3, leg_end: Point3,
-                target: Point3) -> list[Point3] | None:
+                target: Point3) -> list[Point3] | GiveUp | None:
         """Called every guidance tick in flight: None to fly on, or the points to fly through
-        (ending with ``target``) after the follower has brought the vehicle to rest."""
+        (ending with ``target``) after the follower has brought the vehicle to rest; a single
+        point (``[target]``) asks for a new plan from where the vehicle is then; ``GiveUp`` ends
+        the flight hovering where the vehicle comes to rest."""
 
     def reached(self, waypoint: int) -> None:
         """The follower reached real waypoint ``waypoint``."""
@@ -70,51 +81,110 @@ def _along(start: Point3, route: list[tuple[float, float]], end_altitude: float)
     return points
 
 
+@dataclass(frozen=True)
+class GiveUp:
+    """What an avoider's ``monitor`` returns to end the flight: stop, hover, and report
+    ``reason`` (the mission ends ``no_route``)."""
+
+    reason: str
+
+
 @dataclass
 class GeometricAvoider:
     """Shortest detours on the visibility graph of the hurdles grown by the clearance.
 
     When a leg starts (at rest) the straight segment to its waypoint is tested against the grown
     hurdles; if it enters one, the shortest route that keeps the clearance is flown instead, its
-    corners inserted as waypoints.  In flight, every guidance tick tests the segment from the
-    vehicle to the look-ahead point (or the leg's end if nearer) against the grown hurdles less a
-    quarter of the clearance; should it enter one (the vehicle has strayed), the follower stops and
-    plans again from where it came to rest.
+    corners inserted as waypoints.  A leg that starts inside a grown hurdle (the vehicle was
+    pushed there) first flies straight out of it, to the nearest point outside.
+
+    In flight, every guidance tick until the vehicle reaches its leg's end measures how near
+    the segment from the vehicle to the look-ahead point (or the leg's end if nearer) comes to
+    the hurdles.  Should it come within ``band`` (three quarters of the clearance) the vehicle
+    has strayed: the follower stops, lets it come to rest and plans again from where it is.
+    Progress is guaranteed, whatever pushes the vehicle: the watch is then disarmed (it fires
+    again only once the vehicle has been back beyond the clearance and entered the band anew,
+    or has been pushed a further quarter of the clearance nearer, or onto the hurdle), and each
+    replan must find the way left to the waypoint at least ``PROGRESS`` metres shorter than at
+    the last replan that did; after ``max_stalls`` replans that did not, the avoider gives up
+    and the flight ends ``no_route`` with the reason.  The way left shrinks by a step at every
+    replan that counts, so the number of replans is bounded.
     """
+
+    watches_until_reached: ClassVar[bool] = True
 
     map: HurdleMap
     lookahead: float
+    max_stalls: int = 3
     detections: list[Detection] = field(default_factory=list)
+    replans: int = field(init=False, default=0)  # in flight, in all
+    stalls: int = field(init=False, default=0)  # replans without progress, this waypoint
+    _way_left: float = field(init=False, default=math.inf)  # at the last replan with progress
+    _fire_below: float | None = field(init=False, default=None)  # None: armed at the band
+
+    @property
+    def band(self) -> float:
+        """How near a hurdle the vehicle may come before the avoider replans, m."""
+        return 0.75 * self.map.clearance
 
     def plan(self, start: Point3, target: Point3, now: float) -> list[Point3] | None:
         hurdles = self.map.relevant(min(start[2], target[2]))
-        route = self.map.shortest_route((start[0], start[1]), (target[0], target[1]), hurdles)
+        here = (start[0], start[1])
+        out = self.map.escape(here, hurdles)
+        if out is None:
+            return None
+        route = self.map.shortest_route(out, (target[0], target[1]), hurdles)
         if route is None:
             return None
+        if out != here:
+            route = [here, *route]
         if len(route) > 2:
-            blocking = self.map.blocking_hurdles((start[0], start[1]), (target[0], target[1]),
-                                                 hurdles)
+            blocking = self.map.blocking_hurdles(here, (target[0], target[1]), hurdles)
             self.detections.append(Detection(now, start, tuple(blocking)))
         return _along(start, route, target[2])
 
     def monitor(self, now: float, position: Point3, previous: Point3, leg_end: Point3,
-                target: Point3) -> list[Point3] | None:
+                target: Point3) -> list[Point3] | GiveUp | None:
         ahead = np.array(leg_end[:2]) - np.array(position[:2])
         distance = float(np.linalg.norm(ahead))
-        if distance < 1e-6:
-            return None
         reach = min(self.lookahead, distance)
-        point = (position[0] + ahead[0] / distance * reach,
-                 position[1] + ahead[1] / distance * reach)
+        here = (position[0], position[1])
+        point = here if distance < 1e-6 else (position[0] + ahead[0] / distance * reach,
+                                              position[1] + ahead[1] / distance * reach)
         hurdles = self.map.relevant(min(position[2], leg_end[2]))
-        strayed = self.map.strayed((position[0], position[1]), point, hurdles)
-        if not strayed:
+        nearest, near = self.map.clearance_ahead(here, point, hurdles)
+        if nearest >= self.map.clearance:
+            self._fire_below = None  # back beyond the clearance: watch again
             return None
-        self.detections.append(Detection(now, position, tuple(strayed), point))
+        if nearest >= (self.band if self._fire_below is None else self._fire_below):
+            return None
+        self._fire_below = max(nearest - 0.25 * self.map.clearance, 1e-6)
+        self.detections.append(Detection(now, position, tuple(near), point))
+        self.replans += 1
+        way_left = self._way_left_from(here, (target[0], target[1]), hurdles)
+        if way_left <= self._way_left - PROGRESS:
+            self._way_left = way_left
+            self.stalls = 0
+        else:
+            self.stalls += 1
+        if self.stalls > self.max_stalls:
+            names = ", ".join(repr(self.map.scenario.hurdle_name(i)) for i in near)
+            return GiveUp(f"pushed within {nearest:.2f} m of {names} {self.stalls} times "
+                          f"without getting nearer waypoint {list(target)} (the clearance is "
+                          f"{self.map.clearance:g} m)")
         return [target]  # plan again from rest
 
+    def _way_left_from(self, here: tuple[float, float], target: tuple[float, float],
+                       hurdles: tuple[int, ...]) -> float:
+        out = self.map.escape(here, hurdles)
+        route = None if out is None else self.map.shortest_route(out, target, hurdles)
+        if out is None or route is None:
+            return math.inf
+        return math.dist(here, out) + route_length(route)
+
     def reached(self, waypoint: int) -> None:
-        return None
+        self.stalls = 0
+        self._way_left = math.inf
 
 
 @dataclass
@@ -163,7 +233,8 @@ class WaypointFollower:
     radius; the follower then holds for ``hold`` seconds and starts the next leg.  After the last
     waypoint it hovers there for ``final_hover`` seconds and is done.  An ``avoider`` plans each
     leg and watches every tick in flight; when it asks to, the follower stops the set-point
-    smoothly where it is heading and flies the points it returns.
+    smoothly where it is heading, lets the vehicle come to rest, and flies the points it returns
+    (or plans again from the vehicle's position, or ends hovering with the avoider's reason).
 
     Decisions are taken every ``tick`` steps.  With no avoider watching, no decision can change
     anything while a leg's set-point is still moving, so those ticks are passed over in one block:
@@ -188,7 +259,7 @@ class WaypointFollower:
     _leg_started: float = field(init=False, default=0.0)
     _arrival: float = field(init=False, default=0.0)
     _hold_until: float | None = field(init=False, default=None)
-    _stopping: list[Point3] | None = field(init=False, default=None)
+    _stopping: list[Point3] | GiveUp | None = field(init=False, default=None)
     _previous: Point3 | None = field(init=False, default=None)
     _failed_at: float = field(init=False, default=0.0)
 
@@ -242,7 +313,12 @@ class WaypointFollower:
                 return None
             return self._hover(now)
         arrived = now >= self._arrival - 0.5 * dt
-        if self.avoider is not None and self._stopping is None and not arrived:
+        # an avoider watches while the set-point moves; the geometric one also while the vehicle
+        # has not come to its leg's end (a push may hold it off the end, in the clearance band)
+        watching = not arrived or (
+            getattr(self.avoider, "watches_until_reached", False)
+            and math.dist(position, self._leg_end) > self.guidance.acceptance_radius)
+        if self.avoider is not None and self._stopping is None and watching:
             points = self.avoider.monitor(now, position, previous, self._leg_end, self.target)
             if points is not None:
                 self._stopping = points
@@ -255,18 +331,26 @@ class WaypointFollower:
                 return self._hover(now)
         if arrived:
             if self._stopping is not None:
-                # at rest after a stop: fly what the avoider asked for, planned from here
+                speed = math.dist(position, previous) / (self.tick * dt)
+                if speed > SETTLED_SPEED and now < self._arrival + SETTLE_TIME - 0.5 * dt:
+                    return self._hover(now)  # let the vehicle come to rest first
+                # at rest after a stop: fly what the avoider asked for
                 points = self._stopping
                 self._stopping = None
-                if len(points) == 1:
-                    self._plan_to_target(self._leg_end, now)
+                if isinstance(points, GiveUp):
+                    self.failure = points.reason
+                    self._failed_at = now
+                    return self._hover(now)
+                if len(points) == 1:  # plan again, from where the vehicle is
+                    self._plan_to_target(position, now)
                     if self.failure is not None:
                         self._failed_at = now
                         return self._hover(now)
+                    self._start_leg(position, self._queue.pop(0), now)
                 else:
                     self.inserted.extend(points[:-1])
                     self._queue = list(points)
-                self._start_leg(self._leg_end, self._queue.pop(0), now)
+                    self._start_leg(self._leg_end, self._queue.pop(0), now)
             elif math.dist(position, self._leg_end) <= self.guidance.acceptance_radius:
                 if self._hold_until is None:
                     self._hold_until = now + (self.guidance.hold if not self._queue else 0.0)
