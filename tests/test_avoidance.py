@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from quadpilot.guidance.waypoints import (
     GiveUp,
     WaypointFollower,
 )
-from quadpilot.scenario import Hurdle, Scenario, parse_scenario
+from quadpilot.scenario import Avoidance, Hurdle, Scenario, parse_scenario
 
 SUITE = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "suite").glob("*.yaml"))
 
@@ -231,6 +232,27 @@ def test_the_grown_hurdles_contain_the_true_circular_buffer(path: Path) -> None:
         assert not footprint.buffer(clearance, quad_segs=QUADRANT_SEGMENTS).contains(true_buffer)
 
 
+@pytest.mark.parametrize("clearance", [0.3, 1.0, 2.5])
+def test_a_corner_whose_arc_shapely_draws_too_coarse_is_still_contained(clearance: float) -> None:
+    # shapely's buffer rounds the number of pieces of a corner's arc to the nearest, so at the
+    # acute corner here each piece turns more than a quarter turn / 8: even pushed out by
+    # 1 / cos(π/32), its chords cut 0.03 % into the true buffer
+    footprint = shapely.Polygon([(9.0, 0.0), (7.5, 0.866), (7.562, -0.758)])
+    grown = HurdleMap(_one_hurdle(footprint, clearance)).grown[0]
+    assert grown.contains(footprint.buffer(clearance * (1 - 1e-9), quad_segs=256))
+    assert shapely.distance(grown.exterior, footprint) >= clearance * (1 - 1e-12)
+    # and it stays within the circumscribed radius
+    outer = clearance / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+    assert footprint.buffer(outer * (1 + 1e-9), quad_segs=256).contains(grown)
+
+
+def _one_hurdle(footprint: shapely.Polygon, clearance: float) -> Scenario:
+    vertices = [(float(x), float(y)) for x, y in list(footprint.exterior.coords)[:-1]]
+    return Scenario(name="one", waypoints=[(0.0, 0.0, 10.0), (30.0, 0.0, 10.0)],
+                    hurdles=[Hurdle(vertices=vertices)],
+                    avoidance=Avoidance(clearance=clearance))
+
+
 def test_a_clear_route_has_the_straight_reference() -> None:
     scenario = qp.load_scenario("paper-square")
     assert HurdleMap(scenario).reference_length() == pytest.approx(80.0)
@@ -298,50 +320,94 @@ def test_fly_reports_detections_and_draws_figure_10(tmp_path: Path) -> None:
     assert names == ["avoidance.png", "time.png", "track.png", "track3d.png"]
 
 
+Layout = list[list[tuple[float, float]]]
+Waypoints = list[tuple[float, float, float]]
+
+
 @st.composite
-def convex_layouts(draw: st.DrawFn) -> list[list[tuple[float, float]]]:
-    """Up to four random convex hurdles between (0, 0) and (30, 0), not overlapping."""
-    count = draw(st.integers(1, 4))
-    polygons: list[shapely.Polygon] = []
-    for _ in range(count):
-        cx = draw(st.floats(6.0, 24.0))
-        cy = draw(st.floats(-5.0, 5.0))
-        size = draw(st.floats(0.5, 3.0))
-        angles = sorted(draw(st.lists(st.floats(0.0, 2 * math.pi), min_size=3, max_size=7)))
-        radii = draw(st.lists(st.floats(0.4, 1.0), min_size=len(angles), max_size=len(angles)))
-        points = [(cx + size * r * math.cos(a), cy + size * r * math.sin(a))
-                  for a, r in zip(angles, radii, strict=True)]
-        hull = shapely.MultiPoint(points).convex_hull
-        if not isinstance(hull, shapely.Polygon) or hull.area < 0.05:
-            continue
-        if any(hull.intersects(other) for other in polygons):
-            continue
-        polygons.append(hull)
+def layouts(draw: st.DrawFn, most: int = 5) -> Layout:
+    """Up to ``most`` random hurdles in [6, 24] × [−6, 6]: convex or concave (star-shaped with
+    3 to 8 corners), free to touch or overlap one another."""
+    polygons: Layout = []
+    for _ in range(draw(st.integers(1, most))):
+        cx = draw(st.floats(8.0, 22.0))
+        cy = draw(st.floats(-4.0, 4.0))
+        size = draw(st.floats(0.6, 2.5))
+        count = draw(st.integers(3, 8))
+        turn = draw(st.floats(0.0, 2 * math.pi))
+        radii = draw(st.lists(st.floats(0.35, 1.0), min_size=count, max_size=count))
+        points = [(round(cx + size * r * math.cos(turn + 2 * math.pi * k / count), 3),
+                   round(cy + size * r * math.sin(turn + 2 * math.pi * k / count), 3))
+                  for k, r in enumerate(radii)]
+        if draw(st.booleans()):  # convex
+            hull = shapely.MultiPoint(points).convex_hull
+            points = [(float(x), float(y)) for x, y in list(hull.exterior.coords)[:-1]]
+        polygon = shapely.Polygon(points)
+        if polygon.is_valid and polygon.area > 0.05:
+            polygons.append(points)
     assume(polygons)
-    return [[(round(x, 3), round(y, 3)) for x, y in list(p.exterior.coords)[:-1]]
-            for p in polygons]
+    return polygons
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(convex_layouts())
-def test_random_convex_hurdles_are_never_entered(layout: list[list[tuple[float, float]]]) -> None:
+@st.composite
+def crossings(draw: st.DrawFn) -> Waypoints:
+    """Two to four waypoints, each leg crossing the hurdle field from one side to the other."""
+    count = draw(st.integers(2, 4))
+    return [(0.0 if k % 2 == 0 else 30.0, draw(st.floats(-8.0, 8.0)), 10.0)
+            for k in range(count)]
+
+
+def _scenario(layout: Layout, waypoints: Waypoints) -> Scenario:
     hurdles = [Hurdle(name=f"h{i}", vertices=vertices) for i, vertices in enumerate(layout)]
-    scenario = Scenario(name="random", waypoints=[(0.0, 0.0, 10.0), (30.0, 0.0, 10.0)],
-                        hurdles=hurdles)
+    return Scenario(name="random", waypoints=waypoints, hurdles=hurdles)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(layouts(), crossings())
+def test_planned_routes_keep_the_clearance_and_match_the_exact_reference(
+        layout: Layout, waypoints: Waypoints) -> None:
+    # the planner's route, checked geometrically for many layouts: it keeps the clearance from
+    # every footprint, and lies between the exact shortest routes round the true buffers of the
+    # clearance and of the circumscribed radius (its grown polygons lie between those two)
+    scenario = _scenario(layout, waypoints)
+    hurdle_map = HurdleMap(scenario)
+    clearance = scenario.avoidance.clearance
+    outer = clearance / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+    everything = tuple(range(len(layout)))
+    for here, there in itertools.pairwise(waypoints):
+        start, end = (here[0], here[1]), (there[0], there[1])
+        planned = hurdle_map.shortest_route(start, end, everything)
+        inner_route = reference.shortest_route(start, end, layout, clearance)
+        outer_route = reference.shortest_route(start, end, layout, outer)
+        if planned is None:
+            assert outer_route is None
+            continue
+        line = shapely.LineString(planned)
+        for footprint in hurdle_map.footprints:
+            assert shapely.distance(line, footprint) >= clearance * (1 - 1e-9)
+        assert inner_route is not None
+        assert inner_route.length <= route_length(planned) * (1 + 1e-12)
+        if outer_route is not None:
+            assert route_length(planned) <= outer_route.length + 1e-5
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(layouts(most=3), crossings())
+def test_random_hurdles_are_never_entered_in_flight(layout: Layout, waypoints: Waypoints
+                                                    ) -> None:
+    scenario = _scenario(layout, waypoints[:3])
     try:
-        flight = qp.fly(scenario)
+        summary = qp.fly(scenario).summary()
     except qp.InputError:
         # refused before take-off: then there must really be no safe route
-        hurdle_map = HurdleMap(scenario)
-        blocked_end = any(hurdle_map.inside(point, hurdle_map.relevant(10.0)) is not None
-                          for point in ((0.0, 0.0), (30.0, 0.0)))
-        assert blocked_end or hurdle_map.reference_length() is None
+        assert reference.reference_length(scenario) is None or any(
+            HurdleMap(scenario).shortest_route(a[:2], b[:2], tuple(range(len(layout)))) is None
+            for a, b in itertools.pairwise(scenario.waypoints))
         return
-    summary = flight.summary()
     assert summary["reached_all_waypoints"]
     assert not summary["collided"]
     assert summary["min_clearance_m"] >= 0.8
-    assert summary["path_ratio"] <= 1.05
+    assert 0.999 <= summary["path_ratio"] <= 1.05  # the track may shave a corner a little
 
 
 def test_route_length() -> None:

@@ -20,12 +20,14 @@ from scipy.sparse.csgraph import dijkstra
 from quadpilot.guidance.reference import reference_length
 from quadpilot.scenario import Scenario
 
-# Each corner of a grown hurdle is a circular arc of radius = clearance, drawn as QUADRANT_SEGMENTS
-# straight pieces per quarter turn.  The pieces are pushed out to be tangent to the arc (the
-# radius is divided by cos(half the angle of a piece)), so the polygon contains the true grown
-# hurdle and a route along its edges keeps at least the clearance.
+# Each convex corner of a grown hurdle is a circular arc of radius = clearance, drawn as at most
+# QUADRANT_SEGMENTS straight pieces per quarter turn (so a corner turning θ gets
+# ceil(θ / quarter × QUADRANT_SEGMENTS) pieces of equal angle δ).  The pieces are tangent to the
+# arc (their corners are at radius clearance / cos(δ/2)), so the polygon contains the true grown
+# hurdle and a route along its edges keeps at least the clearance.  (Shapely's own buffer rounds
+# the number of pieces to the nearest and puts the corners on the arc: neither is safe.)
 QUADRANT_SEGMENTS = 8
-_CIRCUMSCRIBE = 1.0 / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+_QUANTUM = 0.5 * math.pi / QUADRANT_SEGMENTS
 # Segments may run along the edges of a grown hurdle: they are tested against the grown hurdles
 # shrunk by this much, so that rounding cannot make a touching segment look blocked.
 _TOUCH = 1e-6
@@ -51,16 +53,10 @@ class HurdleMap:
         self.scenario = scenario
         self.clearance = scenario.avoidance.clearance
         self.footprints = [hurdle.polygon() for hurdle in scenario.hurdles]
-        self.grown = [self._grow(footprint, self.clearance) for footprint in self.footprints]
+        self.grown = [grow(footprint, self.clearance) for footprint in self.footprints]
         self.tops = [math.inf if hurdle.height is None else hurdle.height + self.clearance
                      for hurdle in scenario.hurdles]
         self._cache: dict[tuple[int, ...], Obstacles] = {}
-
-    @staticmethod
-    def _grow(footprint: shapely.Polygon, distance: float) -> shapely.Polygon:
-        if distance <= 0.0:
-            return footprint
-        return footprint.buffer(distance * _CIRCUMSCRIBE, quad_segs=QUADRANT_SEGMENTS)
 
     def relevant(self, lowest_altitude: float) -> tuple[int, ...]:
         """The hurdles that reach above ``lowest_altitude`` (top plus clearance): a leg whose
@@ -167,6 +163,56 @@ class HurdleMap:
         the hurdles grown by true circular buffers, computed independently of this planner (see
         :func:`quadpilot.guidance.reference.reference_length`)."""
         return reference_length(self.scenario)
+
+
+def grow(footprint: shapely.Polygon, distance: float) -> shapely.Polygon:
+    """``footprint`` grown by ``distance``: a polygon that contains every point within
+    ``distance`` of it, and lies within ``distance / cos(π / (4 QUADRANT_SEGMENTS))`` of it.
+
+    It is the union of the footprint, each edge swept ``distance`` to both sides, and at each
+    convex corner a fan whose outer edges are tangent to the corner's circle over the corner's
+    turn; a point within ``distance`` of the footprint is nearest to an edge (then in its swept
+    band) or to a convex corner (then in its fan), never to a reflex one."""
+    if distance <= 0.0:
+        return footprint
+    ring = np.asarray(footprint.exterior.coords)[:-1]
+    ring = ring[np.any(ring != np.roll(ring, -1, axis=0), axis=1)]  # no zero-length edges
+    if not footprint.exterior.is_ccw:
+        ring = ring[::-1]
+    pieces: list[shapely.Polygon] = [footprint]
+    following = np.roll(ring, -1, axis=0)
+    edges = following - ring
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)  # outward: to the right of a ccw ring
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    for a, b, n in zip(ring, following, normals, strict=True):
+        pieces.append(shapely.Polygon([a + distance * n, b + distance * n,
+                                       b - distance * n, a - distance * n]))
+    for k, corner in enumerate(ring):
+        n_in, n_out = normals[k - 1], normals[k]
+        turn = math.atan2(float(n_in[0] * n_out[1] - n_in[1] * n_out[0]), float(n_in @ n_out))
+        if turn <= 1e-12:  # a reflex or straight corner: the swept edges cover it
+            continue
+        count = max(1, math.ceil(turn / _QUANTUM - 1e-9))
+        step = turn / count
+        first = math.atan2(float(n_in[1]), float(n_in[0]))
+        reach = distance / math.cos(0.5 * step)
+        # the fan's apex is put half the distance back inside the corner, so that the fan
+        # overlaps both swept edges (a shared side alone may not join them once rounded)
+        inward = -(n_in + n_out)
+        if float(np.linalg.norm(inward)) < 0.5:  # a sharp corner: along its two edges instead
+            inward = edges[k] / np.linalg.norm(edges[k]) - edges[k - 1] / np.linalg.norm(
+                edges[k - 1])
+        inward = inward / float(np.linalg.norm(inward))
+        fan = [corner + 0.5 * distance * inward, corner + distance * n_in]
+        fan.extend(corner + reach * np.array([math.cos(first + (i + 0.5) * step),
+                                              math.sin(first + (i + 0.5) * step)])
+                   for i in range(count))
+        fan.append(corner + distance * n_out)
+        pieces.append(shapely.Polygon(fan))
+    grown = shapely.unary_union(pieces)
+    if not isinstance(grown, shapely.Polygon):  # cannot happen: every piece touches the footprint
+        raise ValueError("growing a hurdle gave more than one polygon")
+    return grown
 
 
 def route_length(route: Sequence[Point]) -> float:
