@@ -4,7 +4,10 @@
 
 The geometric avoider must reach every waypoint, keep at least 0.8 × the clearance and fly a
 path within 5 % of the shortest safe route (the tests assert it); the paper's method is flown
-as written, and the table shows where it fails and why.
+as written, and the table shows where it fails and why.  The path ratio is the horizontal track
+flown between the first and the last waypoint over the exact shortest route round the hurdles
+grown by true circular buffers (quadpilot.guidance.reference), which is computed independently
+of the avoider's planner.
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ def describe(summary: dict[str, object], clearance: float) -> str:
 
 
 def main() -> None:
-    print("| case | method | waypoints | min clearance | path ratio | detections | verdict |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | method | waypoints | min clearance | reference | path ratio | detections "
+          "| verdict |")
+    print("|---|---|---|---|---|---|---|---|")
     for path in sorted(SUITE.glob("*.yaml")):
         scenario = qp.load_scenario(path)
         for method in ("geometric", "paper"):
@@ -40,8 +44,9 @@ def main() -> None:
             summary = qp.fly(plan).summary()
             clearance = plan.avoidance.clearance
             print(f"| {scenario.name} | {method} | {summary['waypoints_reached']}/"
-                  f"{summary['waypoints']} | {summary['min_clearance_m']:.2f} m | "
-                  f"{summary['path_ratio']:.3f} | {summary['detections']} | "
+                  f"{summary['waypoints']} | {summary['min_clearance_m']:.3f} m | "
+                  f"{summary['reference_length_m']:.2f} m | "
+                  f"{summary['path_ratio']:.4f} | {summary['detections']} | "
                   f"{describe(summary, clearance)} |")
 
 
