@@ -258,6 +258,15 @@ def test_a_clear_route_has_the_straight_reference() -> None:
     assert HurdleMap(scenario).reference_length() == pytest.approx(80.0)
 
 
+def test_the_reference_ignores_hurdles_the_leg_flies_over() -> None:
+    text = ("waypoints: [[0, 0, 10], [20, 0, 10]]\n"
+            "hurdles: [{vertices: [[8, -2], [12, -2], [12, 2], [8, 2]], height: %s}]\n")
+    low = parse_scenario(text % "8.5", "low")  # top 8.5 + clearance 1 < 10: flown over
+    assert reference.reference_length(low) == pytest.approx(20.0)
+    high = parse_scenario(text % "9.5", "high")
+    assert reference.reference_length(high) == pytest.approx(_tangent_and_arc(0, 20, 8, 4, 1))
+
+
 def test_waypoint_within_the_clearance_is_refused_before_take_off() -> None:
     scenario = parse_scenario(
         "waypoints: [[0, 0, 10], [11.5, 0, 10]]\n"
@@ -544,7 +553,7 @@ def test_a_push_that_keeps_winning_ends_no_route_with_the_reason() -> None:
     flight = fly_pushed(scenario, toward_the_block)
     follower, avoider = flight.follower, flight.avoider
     assert follower.failure is not None
-    assert "pushed within" in follower.failure and "'block'" in follower.failure
+    assert "pushed onto 'block'" in follower.failure  # it was pushed into it in the end
     assert "without getting nearer waypoint [20.0, 0.0, 10.0]" in follower.failure
     assert avoider.stalls == avoider.max_stalls + 1
     assert len(_in_flight(avoider)) == avoider.replans <= avoider.max_stalls + 3

@@ -169,7 +169,8 @@ class GeometricAvoider:
             self.stalls += 1
         if self.stalls > self.max_stalls:
             names = ", ".join(repr(self.map.scenario.hurdle_name(i)) for i in near)
-            return GiveUp(f"pushed within {nearest:.2f} m of {names} {self.stalls} times "
+            where = f"onto {names}" if nearest <= 0.0 else f"within {nearest:.2f} m of {names}"
+            return GiveUp(f"pushed {where} {self.stalls} times "
                           f"without getting nearer waypoint {list(target)} (the clearance is "
                           f"{self.map.clearance:g} m)")
         return [target]  # plan again from rest
