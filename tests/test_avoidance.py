@@ -172,6 +172,15 @@ def test_a_detour_round_one_corner_is_two_tangents_and_an_arc() -> None:
     assert route.pieces[0].length == pytest.approx(from_start, rel=1e-12)
 
 
+def test_a_route_may_start_and_end_on_a_corners_circle() -> None:
+    # from a point at exactly the clearance from the apex, round it, to another such point
+    apex, radius = (10.0, 1.0), 2.0
+    start = (apex[0] + radius * math.cos(2.0), apex[1] + radius * math.sin(2.0))
+    goal = (apex[0] + radius * math.cos(1.0), apex[1] + radius * math.sin(1.0))
+    route = reference.shortest_route(start, goal, [[apex, (7.0, -8.0), (13.0, -8.0)]], radius)
+    assert route is not None and route.length == pytest.approx(radius * 1.0, rel=1e-9)
+
+
 def test_overlapping_hurdles_are_passed_as_their_union() -> None:
     # three blocks that touch and overlap (suite case 11); the route hugs the lower two corners
     blocks = [[(8.0, -3.0), (11.0, -3.0), (11.0, 0.0), (8.0, 0.0)],

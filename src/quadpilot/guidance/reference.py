@@ -293,6 +293,13 @@ def shortest_route(start: Point, end: Point, footprints: Sequence[Sequence[Point
                         at(tail[k], int(tail_circle[k]), -float(tail_sense[k])))
             graph.edge(*backward, Piece(q, p, length))
     # the other direction of the start's and the goal's segments is never on a shortest route
+    for point, node in ((start, source), (end, target)):  # an end on a corner's circle
+        gap = np.abs(np.linalg.norm(corners - np.array(point), axis=1) - radius)
+        for circle in np.flatnonzero(gap <= radius * _TOLERANCE):
+            for sense in (-1.0, 1.0):
+                on = at(np.array(point), int(circle), sense)
+                pair = (node, on) if node == source else (on, node)
+                graph.edge(*pair, Piece(point, point, 0.0))
     _add_arcs(graph, on_circle, corners, radius, arrays, limit)
     return graph.shortest(source, target)
 
