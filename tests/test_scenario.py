@@ -78,7 +78,7 @@ BAD_FILES = [
     ("unknown controller preset", GOOD + "controller: {preset: lqr}\n", "controller",
      "unknown controller preset 'lqr'"),
     ("bad controller gain", GOOD + "controller: {attitude: {roll: {kp: -1, kd: 0.4}}}\n",
-     None, "attitude.roll.kp: must be greater than or equal to 0, not -1"),
+     "controller.attitude.roll.kp", "must be greater than or equal to 0, not -1"),
     ("unknown avoidance method", GOOD + "avoidance: {method: magic}\n", "avoidance.method",
      "must be 'geometric', 'paper' or 'off', not 'magic'"),
     ("a boolean avoidance method", GOOD + "avoidance: {method: false}\n", "avoidance.method",

@@ -274,13 +274,9 @@ def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> Controller:
     preset = fields.pop("preset", None)
     if preset is not None and not isinstance(preset, str):
         raise ValueError("preset must be a preset name")
-    try:
-        if preset is None:
-            controller = Controller.for_vehicle(vehicle, fields)
-        else:
-            controller = Controller.preset(preset, fields)
-    except pydantic.ValidationError as error:
-        raise ValueError(describe_validation_error(error, "").removeprefix(": ")) from None
+    # a pydantic.ValidationError goes up as it is: pydantic files it under controller.<field>
+    controller = (Controller.for_vehicle(vehicle, fields) if preset is None
+                  else Controller.preset(preset, fields))
     # a preset's absolute numbers must not be flown silently on a vehicle they cannot fly; gains
     # written out on the vehicle's own default are flown as written
     problem = controller.misfit(vehicle) if preset is not None else None
