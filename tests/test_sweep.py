@@ -12,9 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 import quadpilot as qp
-from quadpilot.sweep import SweepProgress, load_sweep, read_results, run_sweep
+from quadpilot.cli import app
+from quadpilot.sweep import SUMMARY_FIELDS, SweepProgress, load_sweep, read_results, run_sweep
 
 MINI = textwrap.dedent(
     """\
@@ -68,17 +70,27 @@ def test_draws_depend_only_on_seed_and_run(tmp_path: Path) -> None:
     assert (folder / "min_clearance_m.png").exists()
 
 
-def test_resuming_runs_only_what_is_missing(tmp_path: Path) -> None:
+def test_resuming_runs_only_what_is_missing(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
     path = write_sweep(tmp_path)
     out = tmp_path / "out"
     results = run_sweep(path, out)
     lines = results.read_text().splitlines()
     results.write_text("\n".join(lines[:-2]) + "\n")  # as if interrupted before two runs
-    new: list[int] = []
-    run_sweep(path, out, progress=lambda state: new.append(state.done))
-    assert len(new) == 2
+    seen: list[tuple[int, int, int]] = []
+    run_sweep(path, out, progress=lambda state: seen.append((state.done, state.resumed,
+                                                             state.new)))
+    assert seen == [(4, 4, 0), (5, 4, 1), (6, 4, 2)]  # told first what was there, then each run
     rows = read_results(results)
     assert sorted(int(row["run"]) for row in rows) == list(range(6))
+    # so are the results of another quadpilot version
+    before = results.read_bytes()
+    monkeypatch.setattr(qp, "__version__", "0.0.1")
+    with pytest.raises(qp.InputError, match=r"holds results of quadpilot .*not of this "
+                                            r"quadpilot 0\.0\.1"):
+        run_sweep(path, out)
+    monkeypatch.undo()
+    assert results.read_bytes() == before
     # a different sweep in the same folder is refused, not mixed in
     other = write_sweep(tmp_path, runs=2)
     with pytest.raises(qp.InputError, match="different sweep"):
@@ -88,11 +100,34 @@ def test_resuming_runs_only_what_is_missing(tmp_path: Path) -> None:
 
 
 def test_impossible_draws_are_recorded_and_do_not_stop_the_sweep(tmp_path: Path) -> None:
-    path = write_sweep(tmp_path, runs=2, extra="  vehicle.inertia: {choice: [[1, 1, 5]]}")
+    # a yaw moment above the sum of the other two is no rigid body's: run 1 draws one (seed 3)
+    path = write_sweep(tmp_path, runs=2, extra="  vehicle.inertia: {uniform: {low: [4.856e-3, "
+                       "4.856e-3, 0.008], high: [4.856e-3, 4.856e-3, 0.012]}}")
     rows = read_results(run_sweep(path, tmp_path / "out"))
     assert len(rows) == 4
-    assert all(row["status"] == "invalid" and "not a rigid body" in row["error"]
-               for row in rows)
+    invalid = [row for row in rows if row["status"] == "invalid"]
+    assert [row["run"] for row in invalid] == ["1"]
+    assert "not a rigid body" in invalid[0]["error"]
+    # a first run that draws badly by chance does not stop a sweep whose later runs are valid
+    path = write_sweep(tmp_path, runs=4, extra="  vehicle.inertia: {choice: [[1, 1, 5], "
+                                               "[4.856e-3, 4.856e-3, 8.801e-3]]}")
+    load_sweep(path)  # runs 0-6 draw the impossible body, run 7 the paper's
+
+
+def test_a_sweep_whose_every_run_is_invalid_fails(tmp_path: Path) -> None:
+    # every draw is refused before anything is written ...
+    path = write_sweep(tmp_path, runs=2, extra="  vehicle.inertia: {choice: [[1, 1, 5]]}")
+    with pytest.raises(qp.InputError, match=r"no run is a valid scenario \(runs 0-3 checked\); "
+                                            "run 0: vehicle: .*not a rigid body"):
+        run_sweep(path, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    # ... and a sweep whose every run is refused at take-off (the goal too near the post) fails
+    path.write_text(path.read_text().replace("  vehicle.inertia: {choice: [[1, 1, 5]]}",
+                                             "  waypoints.1: {choice: [[1.5, 0.5, 2]]}"))
+    with pytest.raises(qp.InputError, match="every run is invalid"):
+        run_sweep(path, tmp_path / "out")
+    rows = read_results(tmp_path / "out" / "results.csv")
+    assert len(rows) == 4 and all("within the clearance" in row["error"] for row in rows)
 
 
 @pytest.mark.parametrize(
@@ -108,6 +143,10 @@ def test_impossible_draws_are_recorded_and_do_not_stop_the_sweep(tmp_path: Path)
          "low ≤ high"),
         ("scenario: paper-square\nruns: 2\nvary: {start: {}}\n", "exactly one of"),
         ("scenario: nowhere.yaml\nruns: 2\n", "no such file"),
+        ("scenario: paper-square\nruns: 20\nvary: {vehicle.mas: {normal: {mean: 0.5, std: 0}}}\n",
+         "no run is a valid scenario (runs 0-7 checked); run 0: vehicle: mas: Extra inputs"),
+        ("scenario: paper-square\nruns: 1\nvary: {start: {uniform: {low: [0, 0], high: [1, 1]}}}"
+         "\n", "no run is a valid scenario (run 0 checked); run 0: start: "),
     ],
 )
 def test_bad_sweep_files(tmp_path: Path, text: str, message: str) -> None:
@@ -169,3 +208,96 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path: Path) -> None:
                                      progress=counted.append))
     assert comparable(local) == comparable(on_dask)
     assert counted[-1].done == 4
+
+
+def _records(path: Path) -> list[list[str]]:
+    with open(path, encoding="utf-8", newline="") as handle:
+        return list(csv.reader(handle))
+
+
+def test_a_torn_last_row_is_cut_off_before_resuming(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, runs=2)
+    out = tmp_path / "out"
+    results = run_sweep(path, out)
+    whole = results.read_bytes()
+    header, *rows = _records(results)
+    rows_text = whole.split(b"\r\n")
+    assert len(rows) == 4 and rows_text[-1] == b""
+    # a crash in mid-write: half of the last row, no line break
+    torn = b"\r\n".join(rows_text[:-2]) + b"\r\n" + rows_text[-2][: len(rows_text[-2]) // 2]
+    # and what resuming such a file did before: the next row glued to the torn one
+    glued = torn + rows_text[1] + b"\r\n"
+    for damaged in (torn, glued, torn[:-1] + b'"'):
+        results.write_bytes(damaged)
+        for _ in range(2):  # resumed twice: nothing is duplicated
+            run_sweep(path, out)
+            records = _records(results)
+            assert records[0] == header
+            assert all(len(record) == len(header) for record in records[1:])
+            assert sorted(int(record[0]) for record in records[1:]) == list(range(4))
+            assert {record[header.index("status")] for record in records[1:]} == {"completed"}
+            assert results.read_bytes().endswith(b"\r\n")
+    # a finished sweep run again leaves its results as they were, byte for byte
+    finished = results.read_bytes()
+    progress: list[SweepProgress] = []
+    run_sweep(path, out, progress=progress.append)
+    assert results.read_bytes() == finished
+    assert [(state.done, state.new) for state in progress] == [(4, 0)]
+    # a header cut short is no sweep's: the file starts again
+    results.write_bytes(whole[:10])
+    run_sweep(path, out)
+    assert len(_records(results)) == 5
+
+
+def _cli(*args: str) -> tuple[int, str, str]:
+    """Exit code, stdout and stderr of the command, each line's words joined by single spaces
+    (the output may be wrapped at 80 columns)."""
+    result = CliRunner().invoke(app, list(args))
+    def join(text: str) -> str:
+        return "".join(" ".join(line.split()) + "\n" for line in text.splitlines())
+    return result.exit_code, " ".join(result.stdout.split()), join(result.stderr)
+
+
+def test_the_command_counts_only_the_new_runs_of_a_resumed_sweep(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, runs=1)
+    out = tmp_path / "out"
+    code, stdout, _ = _cli("sweep", str(path), "--out", str(out))
+    assert code == 0 and "(2 new runs" in stdout
+    results = out / "results.csv"
+    lines = results.read_bytes().split(b"\r\n")
+    results.write_bytes(b"\r\n".join(lines[:-2]) + b"\r\n")  # the last run is missing
+    code, stdout, _ = _cli("sweep", str(path), "--out", str(out))
+    assert code == 0 and "(1 new runs" in stdout, stdout
+    code, stdout, _ = _cli("sweep", str(path), "--out", str(out))
+    assert code == 0 and "(0 new runs" in stdout, stdout
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("  vehicle.mas: {normal: {mean: 0.5, std: 0.01}}", "vehicle: mas: Extra inputs"),
+        ("  start: {uniform: {low: [0, 0], high: [1, 1]}}", "start: "),
+    ],
+)
+def test_the_command_refuses_bad_draws_up_front(tmp_path: Path, extra: str, message: str
+                                                ) -> None:
+    path = write_sweep(tmp_path, extra=extra)
+    code, stdout, stderr = _cli("sweep", str(path), "--out", str(tmp_path / "out"))
+    assert code == 2, stdout + stderr
+    assert stderr.count("\n") == 1 and message in stderr and "no run is a valid" in stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_command_refuses_an_output_folder_under_a_file(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path)
+    (tmp_path / "afile").write_text("not a folder")
+    for out in (tmp_path / "afile" / "sub", tmp_path / "afile"):
+        code, stdout, stderr = _cli("sweep", str(path), "--out", str(out))
+        assert code == 2, stdout + stderr
+        assert stderr.count("\n") == 1 and "exists and is not a folder" in stderr, stderr
+        assert "Traceback" not in stderr
+    assert (tmp_path / "afile").read_text() == "not a folder"
+
+
+def test_the_rows_have_every_column() -> None:
+    assert "status" not in SUMMARY_FIELDS

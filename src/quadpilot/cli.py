@@ -380,6 +380,7 @@ def sweep(
 
         def report(state: SweepProgress) -> None:
             counts.total, counts.done, counts.failed = state.total, state.done, state.failed
+            counts.resumed = state.resumed
             bar.update(task, total=state.total, completed=state.done, failed=state.failed,
                        rate=sweep_rate(started, state))
 
@@ -389,7 +390,7 @@ def sweep(
         except KeyboardInterrupt:
             _fail(f"interrupted: {counts.done} runs are kept in {folder}/results.csv; the same "
                   "command resumes", 130)
-    console.print(f"wrote {results} ({counts.done} new runs, {counts.failed} did not succeed); "
+    console.print(f"wrote {results} ({counts.new} new runs, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
 
 

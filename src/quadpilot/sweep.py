@@ -9,18 +9,22 @@ finished run, and running the same command again runs only what is missing.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import itertools
 import json
 import math
+import multiprocessing
 import os
+import signal
+import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections import deque
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from multiprocessing import get_context
+from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as wait_for
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -218,23 +222,59 @@ def load_sweep(path: str | os.PathLike[str]) -> tuple[Sweep, Scenario, str]:
     name = sweep.scenario
     scenario = load_scenario(name if name in BUILT_IN else source.parent / name)
     base = _base_data(scenario)
-    # every path must name a field: a misspelt one is a mistake in the file, not a bad draw
-    try:
-        data, _ = draw_run(sweep, base, 0)
-    except InputError as error:
-        raise InputError(f"{source}: {error}") from None
-    try:
-        Scenario.model_validate(data)
-    except pydantic.ValidationError as error:
-        unknown = [".".join(map(str, item["loc"])) for item in error.errors()
-                   if item["type"] == "extra_forbidden"]
-        if unknown:
-            raise InputError(f"{source}: vary/grid path {unknown[0]!r} is not a scenario "
-                             "field") from None
+    _check_draws(sweep, base, str(source))
     fingerprint = hashlib.sha256(json.dumps(
-        {"sweep": sweep.model_dump(mode="json"), "scenario": base}, sort_keys=True).encode()
+        {"sweep": sweep.model_dump(mode="json"), "scenario": base,
+         "quadpilot": _quadpilot_version()}, sort_keys=True).encode()
     ).hexdigest()
     return sweep, scenario, fingerprint
+
+
+# How many runs are drawn and validated before a sweep starts: when every one of them is invalid,
+# the mistake is in the file (a misspelt path, a vector of the wrong length, an impossible value),
+# not in one unlucky draw.
+CHECKED_RUNS = 8
+
+
+def _check_draws(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
+    """Refuse a sweep file whose draws no scenario accepts, before anything runs or is written.
+
+    Run 0 is drawn and validated; if it is not a valid scenario, the next runs (up to
+    ``CHECKED_RUNS`` in all) are tried, and only when none of them is valid is the file refused,
+    with run 0's reason: a field that takes a bad value by chance now and then is recorded run by
+    run as ``invalid`` instead."""
+    first_error = ""
+    checked = min(sweep.total_runs(), CHECKED_RUNS)
+    for index in range(checked):
+        try:
+            data, _ = draw_run(sweep, base, index)
+        except InputError as error:  # a path that leads nowhere: the same for every run
+            raise InputError(f"{source}: {error}") from None
+        try:
+            Scenario.model_validate(data)
+        except pydantic.ValidationError as error:
+            unknown = [".".join(map(str, item["loc"])) for item in error.errors()
+                       if item["type"] == "extra_forbidden"]
+            if unknown:
+                raise InputError(f"{source}: vary/grid path {unknown[0]!r} is not a scenario "
+                                 "field") from None
+            if index == 0:
+                first_error = describe_validation_error(error, "run 0")
+            continue
+        except QuadpilotError as error:
+            if index == 0:
+                first_error = f"run 0: {error}"
+            continue
+        return
+    checked_runs = f"runs 0-{checked - 1}" if checked > 1 else "run 0"
+    raise InputError(f"{source}: no run is a valid scenario ({checked_runs} checked); "
+                     f"{first_error}")
+
+
+def _quadpilot_version() -> str:
+    import quadpilot
+
+    return str(quadpilot.__version__)
 
 
 def _base_data(scenario: Scenario) -> dict[str, Any]:
@@ -246,54 +286,206 @@ class Engine:
     """Runs ``run_one`` for many indices and yields the rows as they finish."""
 
     def results(self, sweep: Sweep, base: Mapping[str, Any], indices: list[int]
-                ) -> Iterator[dict[str, Any]]:
+                ) -> Generator[dict[str, Any], None, None]:
         raise NotImplementedError
 
     def close(self) -> None:
         """Release the workers."""
 
 
-class LocalEngine(Engine):
-    """Worker processes on this machine.  A worker that dies (killed, out of memory) takes its
-    run with it; the pool is started again and the missing runs are flown again."""
+# The exit code of a worker process that found itself re-running the user's script: the spawn
+# start method imports the parent's ``__main__`` module again in every worker, and a script that
+# calls ``run_sweep`` outside ``if __name__ == "__main__":`` would start a sweep in each of them.
+_UNGUARDED_EXIT = 86
+UNGUARDED_MESSAGE = (
+    "run_sweep() was called from a script without an `if __name__ == \"__main__\":` guard: "
+    "each worker process imports the script again (the spawn start method), so the call must "
+    "be inside that guard"
+)
+# A worker that dies before it is ready to fly (it cannot import quadpilot, say) is no run's
+# fault; after this many in a row the sweep stops instead of trying forever.
+_STARTUP_FAILURES = 3
 
-    def __init__(self, workers: int):
+
+def _starting_a_worker() -> bool:
+    """Whether this process is a spawned worker still importing its parent's ``__main__``."""
+    return bool(getattr(multiprocessing.current_process(), "_inheriting", False))
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT while worker processes start: they inherit the blocked signal, so Ctrl-C at
+    the terminal (sent to every process of the group) reaches only this process, which stops the
+    workers itself; a Ctrl-C that comes meanwhile is delivered here when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore Ctrl-C while the workers are stopped, so that a second one cannot cut it short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any]) -> None:
+    """A worker process: says it is ready, then flies each run index it receives."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the workers on Ctrl-C
+    import quadpilot.mission  # noqa: F401  (ready means ready to fly)
+
+    connection.send(None)
+    while True:
+        try:
+            index = connection.recv()
+        except EOFError:
+            return
+        if index is None:
+            return
+        connection.send(run_one(sweep, base, index))
+
+
+def _died(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"killed by {name}" + (" (out of memory?)" if -code == signal.SIGKILL else "")
+    return f"exit code {code}"
+
+
+def _lost_run(sweep: Sweep, base: Mapping[str, Any], index: int, reason: str
+              ) -> dict[str, Any]:
+    """The row of a run whose worker never came back: its draws, status ``error``, the reason."""
+    row: dict[str, Any] = {"run": index}
+    with contextlib.suppress(InputError):
+        row.update(draw_run(sweep, base, index)[1])
+    return {**row, "status": "error", "error": reason}
+
+
+class _Worker:
+    """One worker process and its end of the pipe; ``index`` is the run it is flying."""
+
+    def __init__(self, context: Any, sweep: Sweep, base: Mapping[str, Any]):
+        ours, theirs = context.Pipe()
+        self.process = context.Process(target=_work, args=(theirs, sweep, base), daemon=True)
+        self.process.start()
+        theirs.close()
+        self.connection: Connection = ours
+        self.ready = False
+        self.index: int | None = None
+
+    def stop(self) -> None:
+        if self.process.is_alive():
+            with contextlib.suppress(OSError):
+                self.connection.send(None)
+            self.process.join(timeout=0.5 if self.index is None else 0)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.connection.close()
+
+
+class LocalEngine(Engine):
+    """Worker processes on this machine, each flying one run at a time.
+
+    A worker that dies (killed, out of memory, a crash in compiled code) takes only its run with
+    it: a new worker takes its place and the run is flown again; a run whose worker dies on each
+    of ``tries`` tries is recorded as an ``error`` row with the reason, and the sweep goes on."""
+
+    def __init__(self, workers: int, tries: int = 3):
         self.workers = workers
+        self.tries = tries
 
     def results(self, sweep: Sweep, base: Mapping[str, Any], indices: list[int]
-                ) -> Iterator[dict[str, Any]]:
-        remaining = list(indices)
-        restarts = 0
-        while remaining:
-            finished: set[int] = set()
-            pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
-            try:
-                pending: dict[Future[dict[str, Any]], int] = {}
-                queue = iter(remaining)
-                for index in itertools.islice(queue, 2 * self.workers):
-                    pending[pool.submit(run_one, sweep, base, index)] = index
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        index = pending.pop(future)
-                        row = future.result()  # BrokenProcessPool if a worker died
-                        finished.add(index)
-                        yield row
-                        following = next(queue, None)
-                        if following is not None:
-                            pending[pool.submit(run_one, sweep, base, following)] = following
-                remaining = []
-            except BrokenProcessPool:
-                restarts += 1
-                if restarts > 10:
-                    raise QuadpilotError("the sweep's worker processes keep dying") from None
-                remaining = [index for index in remaining if index not in finished]
-            finally:
-                pool.shutdown(wait=False, cancel_futures=True)
+                ) -> Generator[dict[str, Any], None, None]:
+        context = multiprocessing.get_context("spawn")
+        queue = deque(indices)
+        deaths: dict[int, int] = {}
+        startup_failures = 0
+        workers: list[_Worker] = []
+        try:
+            while queue or any(worker.index is not None for worker in workers):
+                while len(workers) < self.workers and len(queue) > sum(
+                        worker.index is None for worker in workers):
+                    with _sigint_blocked():  # a Ctrl-C now comes once the worker is listed
+                        workers.append(_Worker(context, sweep, base))
+                for worker in list(workers):
+                    if worker.index is None and queue:
+                        try:
+                            worker.connection.send(queue[0])
+                        except OSError:  # it died while idle: no run's fault
+                            workers.remove(worker)
+                            worker.stop()
+                            continue
+                        worker.index = queue.popleft()
+                busy = [worker for worker in workers if worker.index is not None]
+                ready = set(wait_for([worker.connection for worker in busy]
+                                     + [worker.process.sentinel for worker in busy]))
+                for worker in busy:
+                    if worker.connection in ready:
+                        try:
+                            message = worker.connection.recv()
+                        except (EOFError, OSError):
+                            pass  # it died: below
+                        else:
+                            if message is None:
+                                worker.ready = True
+                                startup_failures = 0
+                            else:
+                                worker.index = None
+                                yield message
+                            continue
+                    elif worker.process.sentinel not in ready:
+                        continue
+                    index = worker.index
+                    assert index is not None
+                    workers.remove(worker)
+                    worker.stop()
+                    code = worker.process.exitcode
+                    if code == _UNGUARDED_EXIT:
+                        raise QuadpilotError(UNGUARDED_MESSAGE)
+                    if not worker.ready:
+                        startup_failures += 1
+                        if startup_failures >= _STARTUP_FAILURES:
+                            raise QuadpilotError(
+                                f"the sweep's worker processes die while starting "
+                                f"({_died(code)}; see the messages above)")
+                        queue.appendleft(index)
+                        continue
+                    deaths[index] = deaths.get(index, 0) + 1
+                    if deaths[index] < self.tries:
+                        queue.appendleft(index)
+                    else:
+                        yield _lost_run(sweep, base, index,
+                                        f"its worker process died on each of {self.tries} "
+                                        f"tries ({_died(code)})")
+        finally:
+            for worker in workers:
+                worker.stop()
 
 
 class DaskEngine(Engine):
-    """Dask distributed: a scheduler at ``address``, or a local cluster of ``workers``."""
+    """Dask distributed: a scheduler at ``address``, or a local cluster of ``workers``.
+
+    A run whose worker dies is flown again by Dask; when it has killed workers more often than
+    Dask allows (``distributed.scheduler.allowed-failures``), it is recorded as an ``error``
+    row."""
 
     def __init__(self, address: str | None, workers: int):
         try:
@@ -303,8 +495,9 @@ class DaskEngine(Engine):
                              "--scheduler or --dask") from None
         self.cluster: Any = None
         if address is None:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                        processes=True, dashboard_address=None)
+            with _sigint_blocked():
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
             self.client = Client(self.cluster)
         else:
             try:
@@ -313,13 +506,19 @@ class DaskEngine(Engine):
                 raise InputError(f"--scheduler {address}: cannot connect: {error}") from None
 
     def results(self, sweep: Sweep, base: Mapping[str, Any], indices: list[int]
-                ) -> Iterator[dict[str, Any]]:
+                ) -> Generator[dict[str, Any], None, None]:
         from dask.distributed import as_completed
+        from distributed import KilledWorker
 
-        futures = [self.client.submit(run_one, sweep, base, index, pure=False)
-                   for index in indices]
+        futures = {self.client.submit(run_one, sweep, base, index, pure=False): index
+                   for index in indices}
         for future in as_completed(futures):
-            yield future.result()
+            try:
+                row: dict[str, Any] = future.result()
+            except KilledWorker as error:
+                row = _lost_run(sweep, base, futures[future],
+                                f"it killed its Dask worker on every try: {error}")
+            yield row
 
     def close(self) -> None:
         self.client.close()
@@ -329,9 +528,18 @@ class DaskEngine(Engine):
 
 @dataclass
 class SweepProgress:
+    """How far a sweep is: ``done`` of ``total`` runs are in the results, ``resumed`` of them
+    were there before this call; ``failed`` of the new ones did not complete."""
+
     total: int
     done: int = 0
     failed: int = 0
+    resumed: int = 0
+
+    @property
+    def new(self) -> int:
+        """The runs this call has added."""
+        return self.done - self.resumed
 
 
 def _columns(sweep: Sweep) -> list[str]:
@@ -346,20 +554,102 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def _existing(path: Path, columns: list[str]) -> set[int]:
+def _records(text: str) -> Iterator[tuple[str, list[str] | None]]:
+    """Each CSV record of ``text`` with its exact text; the fields are None for a record that
+    cannot be parsed (a quote left open by a torn write, for instance)."""
+    lines = text.split("\n")
+    pieces = [line + "\n" for line in lines[:-1]] + ([lines[-1]] if lines[-1] else [])
+    taken: list[str] = []
+
+    def feed() -> Iterator[str]:
+        for piece in pieces:
+            taken.append(piece)
+            yield piece
+
+    reader = csv.reader(feed(), strict=True)
+    while True:
+        try:
+            fields: list[str] | None = next(reader)
+        except StopIteration:
+            return
+        except csv.Error:
+            fields = None
+        yield "".join(taken), fields
+        taken.clear()
+
+
+def _existing(path: Path, columns: list[str], total: int) -> set[int]:
+    """The runs already in ``path``, after cutting it back to its whole rows.
+
+    A row is kept if it is complete (it ends with its line break: a crash in mid-write leaves
+    the last row without one), has every column, and is the first row of its run.  When the file
+    holds anything else, it is rewritten (atomically) with the header and the kept rows, each
+    byte for byte as it was, so that the rows appended next start on a line of their own; a file
+    of whole rows is left untouched."""
     if not path.exists():
         return set()
-    with open(path, encoding="utf-8", newline="") as handle:
-        reader = csv.reader(handle)
-        header = next(reader, None)
-        if header != columns:
+    original = path.read_bytes()
+    text = original.decode("utf-8", errors="surrogateescape")
+    kept: list[str] = []
+    done: set[int] = set()
+    for number, (raw, fields) in enumerate(_records(text)):
+        whole = fields is not None and raw.endswith("\n")
+        if number == 0:
+            if whole and fields == columns:
+                kept.append(raw)
+                continue
+            if not whole and (",".join(columns) + "\r\n").startswith(raw):
+                break  # a header cut short: nothing was recorded yet
             raise InputError(f"{path}: its columns are not this sweep's (use --force to start "
                              "over)")
-        done = set()
-        for record in reader:
-            if len(record) == len(columns) and record[0].isdigit():
-                done.add(int(record[0]))
-        return done
+        if (whole and fields is not None and len(fields) == len(columns) and fields[0].isdigit()
+                and int(fields[0]) < total and int(fields[0]) not in done):
+            done.add(int(fields[0]))
+            kept.append(raw)
+    if not kept:  # not even a whole header: start the file again
+        path.unlink()
+        return set()
+    cleaned = "".join(kept).encode("utf-8", errors="surrogateescape")
+    if cleaned != original:
+
+        def write(temporary: Path) -> None:
+            with open(temporary, "wb") as handle:
+                handle.write(cleaned)
+                handle.flush()
+                os.fsync(handle.fileno())
+
+        atomic_write(path, write)
+    return done
+
+
+def _prepare_folder(folder: Path) -> None:
+    """Make the output folder, or say in one line why it cannot be made."""
+    for place in (folder, *folder.parents):
+        if place.exists() and not place.is_dir():
+            what = "the output folder" if place == folder else f"{place} (in --out {folder})"
+            raise InputError(f"{folder}: cannot be the output folder: {what} exists and is not "
+                             "a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"{folder}: cannot make the output folder: "
+                         f"{error.strerror or error}") from None
+
+
+def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str) -> None:
+    try:
+        stamp = json.loads(stamp_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise InputError(f"{stamp_path}: cannot be read ({error}); use --force to start "
+                         "over") from None
+    made_by = stamp.get("quadpilot") if isinstance(stamp, dict) else None
+    if made_by != version:
+        raise InputError(f"{folder}: holds results of quadpilot {made_by or '(an older version)'}"
+                         f", not of this quadpilot {version}; resume it with that version, or "
+                         "use --force to start over")
+    if stamp.get("fingerprint") != fingerprint:
+        raise InputError(f"{folder}: holds results of a different sweep (or scenario); "
+                         "use --force to start over")
 
 
 def run_sweep(
@@ -374,38 +664,45 @@ def run_sweep(
 ) -> Path:
     """Run (or resume) a sweep into folder ``out``: ``results.csv`` (one row a run, appended as
     runs finish), ``results.parquet`` (when pyarrow is installed), ``report.md`` and its figures.
-    Returns the results file."""
+    Returns the results file.
+
+    ``progress`` is called once before the first new run (with the runs already in the folder)
+    and after each run.  Raises ``InputError`` for a bad sweep file or folder, and when every run
+    of the sweep is ``invalid``; ``QuadpilotError`` when called from a script without an
+    ``if __name__ == "__main__":`` guard."""
+    if _starting_a_worker():  # a worker re-running an unguarded script: tell the parent so
+        raise SystemExit(_UNGUARDED_EXIT)
     sweep, scenario, fingerprint = load_sweep(sweep_file)
+    version = _quadpilot_version()
     folder = Path(out)
     results_path = folder / "results.csv"
     stamp_path = folder / "sweep.json"
-    if force and folder.exists():
+    _prepare_folder(folder)
+    if force:
         for name in ("results.csv", "results.parquet", "sweep.json", "report.md"):
             (folder / name).unlink(missing_ok=True)
-    folder.mkdir(parents=True, exist_ok=True)
     if stamp_path.exists():
-        stamp = json.loads(stamp_path.read_text(encoding="utf-8"))
-        if stamp.get("fingerprint") != fingerprint:
-            raise InputError(f"{folder}: holds results of a different sweep (or scenario); "
-                             "use --force to start over")
+        _check_stamp(folder, stamp_path, fingerprint, version)
     else:
-        write_json(stamp_path, {"fingerprint": fingerprint, "sweep": sweep.model_dump(
-            mode="json")})
+        write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
+                                "sweep": sweep.model_dump(mode="json")})
     columns = _columns(sweep)
-    done = _existing(results_path, columns)
+    done = _existing(results_path, columns, sweep.total_runs())
     todo = [index for index in range(sweep.total_runs()) if index not in done]
-    state = SweepProgress(total=sweep.total_runs(), done=len(done))
+    state = SweepProgress(total=sweep.total_runs(), done=len(done), resumed=len(done))
+    if progress is not None:
+        progress(state)
     if todo:
         engine: Engine = (DaskEngine(scheduler, workers) if (scheduler or dask)
                           else LocalEngine(workers))
-        base = _base_data(scenario)
+        rows = engine.results(sweep, _base_data(scenario), todo)
         new_file = not results_path.exists()
         try:
             with open(results_path, "a", encoding="utf-8", newline="") as handle:
                 writer = csv.writer(handle)
                 if new_file:
                     writer.writerow(columns)
-                for row in engine.results(sweep, base, todo):
+                for row in rows:
                     writer.writerow([_cell(row.get(column)) for column in columns])
                     handle.flush()
                     os.fsync(handle.fileno())
@@ -414,8 +711,12 @@ def run_sweep(
                     if progress is not None:
                         progress(state)
         finally:
-            engine.close()
-    _finish(folder, sweep, columns)
+            with _sigint_ignored():  # a second Ctrl-C must not leave workers behind
+                rows.close()
+                engine.close()
+    statuses = _finish(folder, sweep, columns)
+    if statuses and set(statuses) == {"invalid"}:
+        raise InputError(f"{sweep_file}: every run is invalid (see {results_path})")
     return results_path
 
 
@@ -431,7 +732,8 @@ def _numbers(rows: Iterable[Mapping[str, str]], column: str) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
-def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> None:
+def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[str]:
+    """Write the parquet table and the report; return the status of every run."""
     rows = read_results(folder / "results.csv")
     try:
         import pyarrow as pa
@@ -443,6 +745,7 @@ def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> None:
         atomic_write(folder / "results.parquet", lambda temporary: pq.write_table(table,
                                                                                  temporary))
     _report(folder, sweep, rows)
+    return [row["status"] for row in rows]
 
 
 def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
@@ -484,5 +787,5 @@ def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
 
 
 def sweep_rate(start: float, progress: SweepProgress) -> float:
-    """Runs finished per second since ``start`` (a perf_counter reading)."""
-    return progress.done / max(time.perf_counter() - start, 1e-9)
+    """New runs finished per second since ``start`` (a perf_counter reading)."""
+    return progress.new / max(time.perf_counter() - start, 1e-9)
