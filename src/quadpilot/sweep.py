@@ -314,9 +314,11 @@ def _starting_a_worker() -> bool:
 
 @contextlib.contextmanager
 def _sigint_blocked() -> Iterator[None]:
-    """Block SIGINT while worker processes start: they inherit the blocked signal, so Ctrl-C at
-    the terminal (sent to every process of the group) reaches only this process, which stops the
-    workers itself; a Ctrl-C that comes meanwhile is delivered here when the block ends."""
+    """Hold Ctrl-C back until the block ends (it is delivered then).
+
+    Worker processes started in the block inherit the blocked signal, so Ctrl-C at the terminal
+    (sent to every process of the group) reaches only this process, which stops the workers
+    itself; a row written in the block is written and counted whole."""
     if not hasattr(signal, "pthread_sigmask"):
         yield
         return
@@ -484,8 +486,10 @@ class DaskEngine(Engine):
     """Dask distributed: a scheduler at ``address``, or a local cluster of ``workers``.
 
     A run whose worker dies is flown again by Dask; when it has killed workers more often than
-    Dask allows (``distributed.scheduler.allowed-failures``), it is recorded as an ``error``
-    row."""
+    Dask allows (``distributed.scheduler.allowed-failures``, 3 by default), it is recorded as an
+    ``error`` row.  Dask holds every run queued on a dying worker against it, so a scheduler of
+    one's own should run with ``distributed.scheduler.worker-saturation: 1.0`` (the local
+    cluster does)."""
 
     def __init__(self, address: str | None, workers: int):
         try:
@@ -493,9 +497,14 @@ class DaskEngine(Engine):
         except ImportError:
             raise InputError("Dask is not installed: pip install 'quadpilot[dask]' to use "
                              "--scheduler or --dask") from None
+        import dask
+
         self.cluster: Any = None
         if address is None:
-            with _sigint_blocked():
+            # one run at a time on each worker, none queued behind it: when a worker dies, only
+            # the run it was flying is held against (Dask counts every run the worker held)
+            with _sigint_blocked(), dask.config.set(
+                    {"distributed.scheduler.worker-saturation": 1.0}):
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                             processes=True, dashboard_address=None)
             self.client = Client(self.cluster)
@@ -516,8 +525,10 @@ class DaskEngine(Engine):
             try:
                 row: dict[str, Any] = future.result()
             except KilledWorker as error:
+                allowed = getattr(error, "allowed_failures", None)
+                tries = f"each of {allowed + 1}" if isinstance(allowed, int) else "every"
                 row = _lost_run(sweep, base, futures[future],
-                                f"it killed its Dask worker on every try: {error}")
+                                f"its Dask worker died on {tries} tries (KilledWorker)")
             yield row
 
     def close(self) -> None:
@@ -703,13 +714,14 @@ def run_sweep(
                 if new_file:
                     writer.writerow(columns)
                 for row in rows:
-                    writer.writerow([_cell(row.get(column)) for column in columns])
-                    handle.flush()
-                    os.fsync(handle.fileno())
-                    state.done += 1
-                    state.failed += row.get("status") not in ("completed",)
-                    if progress is not None:
-                        progress(state)
+                    with _sigint_blocked():  # Ctrl-C comes after the row is written and counted
+                        writer.writerow([_cell(row.get(column)) for column in columns])
+                        handle.flush()
+                        os.fsync(handle.fileno())
+                        state.done += 1
+                        state.failed += row.get("status") not in ("completed",)
+                        if progress is not None:
+                            progress(state)
         finally:
             with _sigint_ignored():  # a second Ctrl-C must not leave workers behind
                 rows.close()
