@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from test_sweep import _workers_of, write_sweep
 
 # Runs whose final hover is 0.7 s kill the process that flies them, every time.  The spawn start
