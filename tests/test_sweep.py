@@ -16,7 +16,14 @@ from typer.testing import CliRunner
 
 import quadpilot as qp
 from quadpilot.cli import app
-from quadpilot.sweep import SUMMARY_FIELDS, SweepProgress, load_sweep, read_results, run_sweep
+from quadpilot.sweep import (
+    SUMMARY_FIELDS,
+    SweepProgress,
+    _existing,
+    load_sweep,
+    read_results,
+    run_sweep,
+)
 
 MINI = textwrap.dedent(
     """\
@@ -245,8 +252,12 @@ def test_a_torn_last_row_is_cut_off_before_resuming(tmp_path: Path) -> None:
     assert [(state.done, state.new) for state in progress] == [(4, 0)]
     # a header cut short is no sweep's: the file starts again
     results.write_bytes(whole[:10])
-    run_sweep(path, out)
-    assert len(_records(results)) == 5
+    assert _existing(results, header, 4) == set() and not results.exists()
+    results.write_bytes(finished)
+    # results without the stamp that says whose they are are not resumed
+    (out / "sweep.json").unlink()
+    with pytest.raises(qp.InputError, match=r"no sweep\.json"):
+        run_sweep(path, out)
 
 
 def _cli(*args: str) -> tuple[int, str, str]:

@@ -4,7 +4,12 @@ A sweep file names a base scenario, the number of runs, a seed, and the fields t
 dotted path in the scenario.  Run i's values depend only on the seed and i (``default_rng([seed,
 i])``), so the results are the same whatever the number or order of workers.  Every finished run
 is appended to ``results.csv`` at once (and flushed to disk), so an interrupted sweep keeps every
-finished run, and running the same command again runs only what is missing.
+finished run, and running the same command again runs only what is missing: a row torn by a crash
+is cut off first, and results of another sweep, scenario or quadpilot version are refused.
+
+The local engine's worker processes fly one run at a time, so a worker that dies is known to have
+died on its run: the run is flown again on a new worker, and after a few deaths it is recorded as
+an ``error`` row.  Ctrl-C stops the workers (they do not see it themselves) and keeps every row.
 """
 
 from __future__ import annotations
@@ -500,14 +505,20 @@ class DaskEngine(Engine):
         import dask
 
         self.cluster: Any = None
+        self.client: Any = None
         if address is None:
             # one run at a time on each worker, none queued behind it: when a worker dies, only
             # the run it was flying is held against (Dask counts every run the worker held)
-            with _sigint_blocked(), dask.config.set(
-                    {"distributed.scheduler.worker-saturation": 1.0}):
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None)
-            self.client = Client(self.cluster)
+            try:
+                with _sigint_blocked(), dask.config.set(
+                        {"distributed.scheduler.worker-saturation": 1.0}):
+                    self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                processes=True, dashboard_address=None)
+                    self.client = Client(self.cluster)
+            except BaseException:  # Ctrl-C while the cluster started: leave nothing running
+                with _sigint_ignored():
+                    self.close()
+                raise
         else:
             try:
                 self.client = Client(address, timeout=10)
@@ -532,7 +543,8 @@ class DaskEngine(Engine):
             yield row
 
     def close(self) -> None:
-        self.client.close()
+        if self.client is not None:
+            self.client.close()
         if self.cluster is not None:
             self.cluster.close()
 
@@ -694,6 +706,9 @@ def run_sweep(
             (folder / name).unlink(missing_ok=True)
     if stamp_path.exists():
         _check_stamp(folder, stamp_path, fingerprint, version)
+    elif results_path.exists():
+        raise InputError(f"{folder}: holds a results.csv but no sweep.json, so which sweep it "
+                         "belongs to is unknown; use --force to start over")
     else:
         write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
                                 "sweep": sweep.model_dump(mode="json")})
