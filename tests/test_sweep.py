@@ -131,7 +131,8 @@ def test_a_sweep_whose_every_run_is_invalid_fails(tmp_path: Path) -> None:
     # ... and a sweep whose every run is refused at take-off (the goal too near the post) fails
     path.write_text(path.read_text().replace("  vehicle.inertia: {choice: [[1, 1, 5]]}",
                                              "  waypoints.1: {choice: [[1.5, 0.5, 2]]}"))
-    with pytest.raises(qp.InputError, match="every run is invalid"):
+    with pytest.raises(qp.InputError, match=r"every run is invalid \(see .*results\.csv\); "
+                                            r"run 0: mini: waypoint 1 .* within the clearance"):
         run_sweep(path, tmp_path / "out")
     rows = read_results(tmp_path / "out" / "results.csv")
     assert len(rows) == 4 and all("within the clearance" in row["error"] for row in rows)

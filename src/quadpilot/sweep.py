@@ -721,14 +721,14 @@ def run_sweep(
     if todo:
         engine: Engine = (DaskEngine(scheduler, workers) if (scheduler or dask)
                           else LocalEngine(workers))
-        rows = engine.results(sweep, _base_data(scenario), todo)
+        new_rows = engine.results(sweep, _base_data(scenario), todo)
         new_file = not results_path.exists()
         try:
             with open(results_path, "a", encoding="utf-8", newline="") as handle:
                 writer = csv.writer(handle)
                 if new_file:
                     writer.writerow(columns)
-                for row in rows:
+                for row in new_rows:
                     with _sigint_blocked():  # Ctrl-C comes after the row is written and counted
                         writer.writerow([_cell(row.get(column)) for column in columns])
                         handle.flush()
@@ -739,11 +739,13 @@ def run_sweep(
                             progress(state)
         finally:
             with _sigint_ignored():  # a second Ctrl-C must not leave workers behind
-                rows.close()
+                new_rows.close()
                 engine.close()
-    statuses = _finish(folder, sweep, columns)
-    if statuses and set(statuses) == {"invalid"}:
-        raise InputError(f"{sweep_file}: every run is invalid (see {results_path})")
+    rows = _finish(folder, sweep, columns)
+    if rows and all(row["status"] == "invalid" for row in rows):
+        reason = (rows[0]["error"].splitlines() or [""])[0]
+        raise InputError(f"{sweep_file}: every run is invalid (see {results_path}); run "
+                         f"{rows[0]['run']}: {reason}")
     return results_path
 
 
@@ -759,8 +761,8 @@ def _numbers(rows: Iterable[Mapping[str, str]], column: str) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
-def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[str]:
-    """Write the parquet table and the report; return the status of every run."""
+def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[dict[str, str]]:
+    """Write the parquet table and the report; return the rows, sorted by run."""
     rows = read_results(folder / "results.csv")
     try:
         import pyarrow as pa
@@ -772,7 +774,7 @@ def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[str]:
         atomic_write(folder / "results.parquet", lambda temporary: pq.write_table(table,
                                                                                  temporary))
     _report(folder, sweep, rows)
-    return [row["status"] for row in rows]
+    return rows
 
 
 def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
