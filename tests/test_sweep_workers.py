@@ -83,13 +83,16 @@ def test_a_run_that_kills_its_worker_every_time_is_an_error_row(tmp_path: Path, 
     assert all(row[2].startswith(reason) for row in rows[2:]), rows
 
 
-def test_a_script_without_a_main_guard_gets_one_clear_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_a_script_without_a_main_guard_gets_one_clear_error(tmp_path: Path, engine: str) -> None:
+    if engine == "dask":
+        pytest.importorskip("dask.distributed")
     write_sweep(tmp_path)
     (tmp_path / "unguarded.py").write_text(textwrap.dedent(
-        """\
+        f"""\
         from quadpilot.sweep import run_sweep
 
-        run_sweep("sweep.yaml", "out", workers=2)
+        run_sweep("sweep.yaml", "out", workers=2, dask={engine == "dask"})
         """), encoding="utf-8")
     result = python("unguarded.py", cwd=tmp_path)
     assert result.returncode == 1

@@ -363,6 +363,26 @@ def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any]) -> None
         connection.send(run_one(sweep, base, index))
 
 
+def _nothing() -> None:
+    """A process that only starts."""
+
+
+def _check_main_guard(method: str) -> None:
+    """Start one process the way Dask starts its workers, to learn whether the script that called
+    ``run_sweep`` runs it again in every worker (no ``__main__`` guard)."""
+    import sys
+
+    if method == "fork" or getattr(sys.modules.get("__main__"), "__file__", None) is None:
+        return  # nothing is imported again: forked, or called from an interactive session
+    context: Any = multiprocessing.get_context(method)
+    probe = context.Process(target=_nothing, daemon=True)
+    with _sigint_blocked():
+        probe.start()
+    probe.join()
+    if probe.exitcode == _UNGUARDED_EXIT:
+        raise QuadpilotError(UNGUARDED_MESSAGE)
+
+
 def _died(code: int | None) -> str:
     if code is not None and code < 0:
         try:
@@ -507,6 +527,8 @@ class DaskEngine(Engine):
         self.cluster: Any = None
         self.client: Any = None
         if address is None:
+            _check_main_guard(str(dask.config.get("distributed.worker.multiprocessing-method",
+                                                  "spawn")))
             # one run at a time on each worker, none queued behind it: when a worker dies, only
             # the run it was flying is held against (Dask counts every run the worker held)
             try:
