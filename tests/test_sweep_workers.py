@@ -102,6 +102,27 @@ def test_a_script_without_a_main_guard_gets_one_clear_error(tmp_path: Path, engi
                            "script without an `if __name__ == \"__main__\":` guard"), last
 
 
+def test_workers_that_cannot_start_stop_the_sweep_with_one_error(tmp_path: Path) -> None:
+    write_sweep(tmp_path)
+    (tmp_path / "failing.py").write_text(textwrap.dedent(
+        """\
+        import sys
+
+        if __name__ == "__mp_main__":  # a worker importing the script again
+            sys.exit(3)  # as one that cannot import what it needs would
+
+        if __name__ == "__main__":
+            from quadpilot.sweep import run_sweep
+
+            run_sweep("sweep.yaml", "out")
+        """), encoding="utf-8")
+    result = python("failing.py", cwd=tmp_path)
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines()[-1] == (
+        "quadpilot.errors.QuadpilotError: the sweep's worker processes die while starting "
+        "(exit code 3; see the messages above)")
+
+
 def _records_are_whole(path: Path) -> list[int]:
     """The runs in a results file, after checking that every row is whole."""
     if not path.exists():

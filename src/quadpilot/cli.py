@@ -364,6 +364,7 @@ def sweep(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from quadpilot.errors import QuadpilotError
     from quadpilot.sweep import SweepProgress, run_sweep, sweep_rate
 
     folder = out if out is not None else Path("quadpilot-out") / f"sweep-{sweep_file.stem}"
@@ -390,6 +391,11 @@ def sweep(
         except KeyboardInterrupt:
             _fail(f"interrupted: {counts.done} runs are kept in {folder}/results.csv; the same "
                   "command resumes", 130)
+        except QuadpilotError as error:  # the workers cannot start, say: one line, exit 1
+            if isinstance(error, InputError):
+                raise
+            _fail(f"{error}; {counts.done} runs are kept in {folder}/results.csv",
+                  EXIT_FLIGHT_FAILED)
     console.print(f"wrote {results} ({counts.new} new runs, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
 
