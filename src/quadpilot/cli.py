@@ -417,6 +417,7 @@ def sweep(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from quadpilot.errors import QuadpilotError
     from quadpilot.sweep import SweepProgress, run_sweep, sweep_rate
 
     folder = out if out is not None else Path("quadpilot-out") / f"sweep-{sweep_file.stem}"
@@ -433,6 +434,7 @@ def sweep(
 
         def report(state: SweepProgress) -> None:
             counts.total, counts.done, counts.failed = state.total, state.done, state.failed
+            counts.resumed = state.resumed
             bar.update(task, total=state.total, completed=state.done, failed=state.failed,
                        rate=sweep_rate(started, state))
 
@@ -442,7 +444,12 @@ def sweep(
         except KeyboardInterrupt:
             _fail(f"interrupted: {counts.done} runs are kept in {folder}/results.csv; the same "
                   "command resumes", 130)
-    console.print(f"wrote {results} ({counts.done} new runs, {counts.failed} did not succeed); "
+        except QuadpilotError as error:  # the workers cannot start, say: one line, exit 1
+            if isinstance(error, InputError):
+                raise
+            _fail(f"{error}; {counts.done} runs are kept in {folder}/results.csv",
+                  EXIT_FLIGHT_FAILED)
+    console.print(f"wrote {results} ({counts.new} new runs, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
 
 
