@@ -127,7 +127,8 @@ def test_run_leg_gives_every_steps_position_of_its_block() -> None:
         leg = simulation.leg([0.0, 0.0, 10.0], [4.0, 3.0, 12.0], speed=2.0, acceleration=1.0)
         blocks = []
         for steps in (20, 20, 7, 400):
-            track = simulation.run_leg(leg, simulation.time, steps)
+            simulation.run_leg(leg, simulation.time, steps)
+            track = simulation.block_track
             assert track.shape == (steps + 1, 3)
             assert not track.flags.writeable
             blocks.append(track.copy())
@@ -201,3 +202,22 @@ def test_a_log_rate_must_be_a_whole_number_of_steps(tmp_path: Path, rate: float)
     path.write_text(f"waypoints: [[0, 0, 5]]\nsimulation: {{log_rate: {rate}}}\n")
     with pytest.raises(qp.InputError, match=r"simulation.log_rate.*whole number"):
         qp.load_scenario(path)
+
+
+def test_a_sparse_log_still_sees_the_track_enter_a_hurdle() -> None:
+    """The paper's method cuts into the block across the leg: the in-flight watch sees it at
+    the same step as a full log, even logging once a second (every 1000th step)."""
+    suite = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
+    plan = qp.load_scenario(suite / "01-block-across-leg.yaml")
+    plan = plan.model_copy(update={"avoidance": plan.avoidance.model_copy(
+        update={"method": "paper"})})
+    full = qp.fly(plan)
+    sparse = qp.fly(_scenario_of(plan, log_rate=1.0))
+    assert full.status == "collided" and sparse.status == "collided"
+    assert sparse.message == full.message
+    assert sparse.summary()["min_clearance_m"] == full.summary()["min_clearance_m"] < 0.0
+    assert len(sparse.flight) < len(full.flight) / 900
+
+
+def _scenario_of(plan: qp.Scenario, **simulation: object) -> qp.Scenario:
+    return plan.model_copy(update={"simulation": plan.simulation.model_copy(update=simulation)})

@@ -20,7 +20,8 @@ from quadpilot.environment import Environment
 from quadpilot.errors import FlightDiverged, InputError, describe_validation_error
 from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
 from quadpilot.flight import Flight
-from quadpilot.io import staged_directory, write_json
+from quadpilot.io import require_parquet, staged_directory, write_json
+from quadpilot.mission import FlightInterrupted, Mission
 from quadpilot.mission import fly as fly_mission
 from quadpilot.scenario import built_in_scenarios, load_scenario, scenario_schema
 from quadpilot.simulation import open_loop
@@ -28,12 +29,14 @@ from quadpilot.vehicle import DEFAULT_PRESET, PRESETS, Vehicle
 
 EXIT_BAD_INPUT = 2
 EXIT_FLIGHT_FAILED = 1
+EXIT_INTERRUPTED = 130
 
 app = typer.Typer(
     help="quadpilot: a fast 6-DOF quadrotor simulator and autopilot.",
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help is plain text: "quadpilot[parquet]", "[default: ...]" stay
 )
 console = Console()
 errors = Console(stderr=True)
@@ -145,8 +148,13 @@ def open_loop_command(
     """The ``open-loop`` command (help above)."""
     with _bad_input_is_one_line("open-loop"):
         vehicle = _vehicle(vehicle_name)
-        with _bad_input_is_one_line("--atmosphere"):
+        try:
             environment = Environment(atmosphere=atmosphere)  # type: ignore[arg-type]
+        except pydantic.ValidationError as error:
+            _fail(describe_validation_error(error, "--atmosphere").replace(
+                "--atmosphere: atmosphere: ", "--atmosphere: ", 1))
+        if parquet:
+            require_parquet()
         speeds = (
             [vehicle.hover_rotor_speed(environment, altitude)] * 4
             if rotor_speeds is None
@@ -245,10 +253,14 @@ def step(
             flight.to_csv(folder / "flight.csv")
             write_json(folder / "step.json",
                        _step_summary(result, axis, size, ideal, flight, failure))
+            not_drawn = ""
             if result is not None:
                 from quadpilot.plots import plot_step
 
-                plot_step(result, folder / "step.png")
+                try:
+                    plot_step(result, folder / "step.png")
+                except Exception as error:  # reported; the other files are kept
+                    not_drawn = f"step.png not drawn: {type(error).__name__}: {error}"
     if result is not None:
         info = result.info
         scale, unit = (np.degrees(1.0), "°") if axis in ATTITUDE_AXES else (1.0, " m")
@@ -260,9 +272,12 @@ def step(
             f"{info.steady_state_error * scale:.2g}{unit}", highlight=False,
         )
     console.print(f"wrote {folder_path}/flight.csv, step.json"
-                  + (", step.png" if result is not None else ""), highlight=False)
+                  + (", step.png" if result is not None and not not_drawn else ""),
+                  highlight=False)
     if failure is not None:
         _fail(str(failure), EXIT_FLIGHT_FAILED)
+    if not_drawn:
+        _fail(f"{not_drawn} (the other files are written)", EXIT_FLIGHT_FAILED)
 
 
 DEFAULT_SCENARIO = "paper-hurdle"
@@ -274,8 +289,11 @@ DEFAULT_SCENARIO = "paper-hurdle"
     "time.png, track3d.png, and avoidance.png, Fig. 10, when there are hurdles). "
     "SCENARIO is a built-in name (see `quadpilot scenarios`) or a YAML file. An existing, "
     "non-empty output folder is refused unless --force replaces it whole. Exit code 0 when every "
-    "waypoint was reached, 1 when the flight ran out of time or failed numerically (the log and "
-    "summary are written all the same), 2 for bad input."
+    "waypoint was reached with the track clear of the hurdles and within "
+    "guidance.max_cross_track of the planned legs; 1 otherwise (time limit, collided, off_track, "
+    "numerical failure, an error in flight, or a figure that could not be drawn: the log and "
+    "summary are written all the same); 130 on Ctrl-C (the log and summary so far are written); "
+    "2 for bad input."
 ))
 def fly(
     scenario: Annotated[
@@ -293,22 +311,25 @@ def fly(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     with _bad_input_is_one_line(scenario):
+        if parquet:
+            require_parquet()
         plan = load_scenario(scenario)
         folder_path = out if out is not None else Path("quadpilot-out") / plan.name
         with staged_directory(folder_path, force=force) as folder:
-            with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                          TextColumn("{task.completed:.1f} / {task.total:.0f} s simulated"),
+            with Progress(TextColumn("{task.description}"), BarColumn(),
+                          TextColumn("{task.percentage:>3.0f} % of the route"),
                           TimeElapsedColumn(), console=console, transient=True,
                           disable=not console.is_terminal) as bar:
-                task = bar.add_task(f"flying {plan.name}", total=plan.simulation.time_limit)
-                mission = fly_mission(plan,
-                                      progress=lambda now: bar.update(task, completed=now))
+                task = bar.add_task(f"flying {plan.name}", total=1.0)
+                try:
+                    mission = fly_mission(plan,
+                                          progress=lambda done: bar.update(task, completed=done))
+                except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
+                    mission = stop.mission
             summary = mission.summary()
             _write_flight(mission.flight, folder, parquet)
             write_json(folder / "summary.json", summary)
-            from quadpilot.plots import mission_figures
-
-            mission_figures(mission, folder)
+            not_drawn = [] if mission.status == "interrupted" else _draw_figures(mission, folder)
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
@@ -321,8 +342,37 @@ def fly(
     console.print(table)
     written = ", ".join(sorted(path.name for path in folder_path.iterdir()))
     console.print(f"wrote {folder_path}/ {written}", highlight=False)
+    if mission.status == "interrupted":
+        _fail(f"{plan.name}: {mission.message}; the log so far is in {folder_path}/",
+              EXIT_INTERRUPTED)
+    if not_drawn and mission.status == "completed":
+        _fail("; ".join(not_drawn) + " (the other files are written)", EXIT_FLIGHT_FAILED)
+    if not_drawn:
+        errors.print("quadpilot: " + "; ".join(not_drawn) + " (the other files are written)",
+                     markup=False, highlight=False, soft_wrap=True)
     if mission.status != "completed":
-        _fail(f"{plan.name}: {mission.message}", EXIT_FLIGHT_FAILED)
+        _fail(f"{plan.name}: {mission.status}: {mission.message}", EXIT_FLIGHT_FAILED)
+
+
+def _draw_figures(mission: Mission, folder: Path) -> list[str]:
+    """Draw the mission figures; one that fails is reported and the others are still drawn."""
+    from quadpilot.plots import MISSION_FIGURES, mission_figures, plot_avoidance
+
+    try:
+        mission_figures(mission, folder)
+        return []
+    except Exception:  # find which figure failed, and draw the others
+        pass
+    draws = dict(MISSION_FIGURES)
+    if mission.scenario.hurdles:
+        draws["avoidance.png"] = plot_avoidance
+    problems = []
+    for name, draw in draws.items():
+        try:
+            draw(mission, folder / name)
+        except Exception as error:  # reported, and the other files are kept
+            problems.append(f"{name} not drawn: {type(error).__name__}: {error}")
+    return problems
 
 
 @app.command(help=(
@@ -367,6 +417,7 @@ def sweep(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from quadpilot.errors import QuadpilotError
     from quadpilot.sweep import SweepProgress, run_sweep, sweep_rate
 
     folder = out if out is not None else Path("quadpilot-out") / f"sweep-{sweep_file.stem}"
@@ -383,6 +434,7 @@ def sweep(
 
         def report(state: SweepProgress) -> None:
             counts.total, counts.done, counts.failed = state.total, state.done, state.failed
+            counts.resumed = state.resumed
             bar.update(task, total=state.total, completed=state.done, failed=state.failed,
                        rate=sweep_rate(started, state))
 
@@ -392,7 +444,12 @@ def sweep(
         except KeyboardInterrupt:
             _fail(f"interrupted: {counts.done} runs are kept in {folder}/results.csv; the same "
                   "command resumes", 130)
-    console.print(f"wrote {results} ({counts.done} new runs, {counts.failed} did not succeed); "
+        except QuadpilotError as error:  # the workers cannot start, say: one line, exit 1
+            if isinstance(error, InputError):
+                raise
+            _fail(f"{error}; {counts.done} runs are kept in {folder}/results.csv",
+                  EXIT_FLIGHT_FAILED)
+    console.print(f"wrote {results} ({counts.new} new runs, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
 
 
@@ -417,6 +474,10 @@ def main() -> None:
     Usage errors (an unknown command, a bad option value) are one line on stderr and exit code 2,
     like every other bad input.
     """
+    for stream in (console, errors):
+        if not stream.is_terminal:  # a file or a pipe: no line is broken at 80 columns
+            stream.soft_wrap = True
+            stream.width = 100_000
     try:
         code = app(prog_name="quadpilot", standalone_mode=False)
     except (KeyboardInterrupt, typer.Abort):

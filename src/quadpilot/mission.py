@@ -3,6 +3,7 @@ the :class:`Mission` it returns owns the log and says how the mission went."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -32,7 +33,8 @@ from quadpilot.simulation import Simulation, step_count
 
 Progress = Callable[[float], None]
 
-MissionStatus = Literal["completed", "diverged", "time_limit", "no_route"]
+MissionStatus = Literal["completed", "diverged", "time_limit", "no_route", "collided",
+                        "off_track", "error", "interrupted"]
 
 Point3 = tuple[float, float, float]
 
@@ -42,9 +44,12 @@ class Mission:
     """A flown scenario: its log and what happened.
 
     ``status`` is ``"completed"`` (every waypoint reached), ``"time_limit"`` (the scenario's time
-    ran out), ``"no_route"`` (no way on keeps the clearance: it ended hovering) or
-    ``"diverged"`` (the numbers failed), with the reason in ``message``; in every case ``flight``
-    holds the log up to the end.
+    ran out), ``"no_route"`` (no way on keeps the clearance: it ended hovering),
+    ``"diverged"`` (the numbers failed), ``"error"`` (something else failed in flight, guidance
+    or geometry: a bug to report) or ``"interrupted"`` (Ctrl-C), with the reason in ``message``;
+    in every case ``flight`` holds the log up to the end.  A flight that ended otherwise well is
+    ``"collided"`` when its track entered a hurdle, else ``"off_track"`` when it strayed farther
+    than ``guidance.max_cross_track`` from the planned legs: neither is a success.
     """
 
     flight: Flight
@@ -85,13 +90,8 @@ class Mission:
         """
         flight = self.flight
         scenario = self.scenario
-        track = np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
-        if self.legs:
-            cross_track = np.min([distance_to_polyline(track, np.array(leg))
-                                  for leg in self.legs], axis=0)
-        else:
-            route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
-            cross_track = distance_to_polyline(track, route)
+        track = _track(flight)
+        cross_track = self.cross_track()
         steps = np.diff(track, axis=0)
         if flight.aggregates:  # over every step, not only the logged rows
             max_tilt = flight.aggregates["max_tilt_deg"]
@@ -145,43 +145,149 @@ class Mission:
                 summary["collided"] = nearest < 0.0
         return summary
 
+    def cross_track(self) -> np.ndarray:
+        """Per sample, the 3-D distance (m) from the vehicle to the planned legs (the start, then
+        each waypoint, with any detour the avoider inserted)."""
+        track = _track(self.flight)
+        if self.legs:
+            return np.asarray(np.min([distance_to_polyline(track, np.array(leg))
+                                      for leg in self.legs], axis=0))
+        route = np.array([self.scenario.start, *self.scenario.waypoints], dtype=np.float64)
+        return distance_to_polyline(track, route)
+
+
+class FlightInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a flight; ``mission`` holds what was flown (status ``"interrupted"``).
+
+    It is a :class:`KeyboardInterrupt`, so whatever stops on Ctrl-C still stops."""
+
+    def __init__(self, mission: Mission):
+        super().__init__(mission.message)
+        self.mission = mission
+
+    def __reduce__(self) -> tuple[type[KeyboardInterrupt], tuple[Any, ...]]:
+        # sent from a worker process it arrives as a plain KeyboardInterrupt, without the log
+        return KeyboardInterrupt, self.args
+
+
+def _track(flight: Flight) -> np.ndarray:
+    """The track as (n, 3) rows of [x, y, altitude], m."""
+    return np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
+
+
+def _described(error: Exception) -> str:
+    """An unexpected error in one line: its type, message and where it was raised."""
+    import traceback
+
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    return f"{type(error).__name__}: {error}{where}"
+
+
+def _judged(mission: Mission, watch: ClearanceWatch | None = None) -> Mission:
+    """The mission with status ``"collided"`` if its track entered a hurdle, else
+    ``"off_track"`` if it strayed beyond ``guidance.max_cross_track``, when it ended otherwise
+    well (completed, out of time or out of routes); the earlier reason is kept in the message."""
+    if mission.status not in ("completed", "time_limit", "no_route"):
+        return mission
+    plan = mission.scenario
+    track = _track(mission.flight)
+    status: MissionStatus | None = None
+    message = ""
+    for index, hurdle in enumerate(plan.hurdles):
+        if watch is not None:  # measured on every step in flight: the log may skip some
+            entry = watch.entered(index)
+        else:
+            clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2], [hurdle])
+            inside = np.flatnonzero(clearance < 0.0)
+            entry = (float(mission.flight.t[inside[0]]), -float(clearance.min())) if (
+                inside.size) else None
+        if entry is not None:
+            status = "collided"
+            message = (f"the track entered hurdle {plan.hurdle_name(index)!r} at t = "
+                       f"{entry[0]:.2f} s, up to {entry[1]:.3g} m inside")
+            break
+    if status is None:
+        cross_track = mission.cross_track()
+        worst = int(np.argmax(cross_track))
+        if cross_track[worst] > plan.guidance.max_cross_track:
+            status = "off_track"
+            message = (f"the track strayed {cross_track[worst]:.3g} m from the planned legs at "
+                       f"t = {mission.flight.t[worst]:.2f} s, more than guidance.max_cross_track "
+                       f"({plan.guidance.max_cross_track:g} m)")
+    if status is None:
+        return mission
+    if mission.message:
+        message += f"; {mission.message}"
+    return dataclasses.replace(mission, status=status, message=message)
+
 
 class ClearanceWatch:
-    """The smallest clearance to ``hurdles`` over every position it is given, measured a chunk
-    at a time: guidance feeds it each block's track, so that no step is missed whatever the log
-    keeps, and its memory stays bounded."""
+    """Each hurdle's clearance over every step flown, and when the track first entered it,
+    measured in flight a chunk at a time from each block's positions, so that nothing between
+    the rows of a sparse log is missed and the memory stays bounded."""
 
     CHUNK = 8192
 
-    def __init__(self, hurdles: Sequence[Hurdle]) -> None:
+    def __init__(self, hurdles: Sequence[Hurdle], dt: float) -> None:
         self._hurdles = hurdles
-        self._buffer = np.empty((self.CHUNK, 3))
+        self._dt = dt
+        self._positions = np.empty((self.CHUNK, 3))
+        self._steps = np.empty(self.CHUNK, dtype=np.int64)
         self._rows = 0
-        self._nearest = math.inf
+        self._seen = -1  # the last step counted
+        self._nearest = [math.inf] * len(hurdles)
+        self._entered: list[float | None] = [None] * len(hurdles)
 
-    def add(self, positions: np.ndarray) -> None:
-        """Count ``positions`` ((n, 3) rows of ``[x, y, altitude]``, m)."""
+    def add(self, positions: np.ndarray, first_step: int) -> None:
+        """Count ``positions`` ((n, 3) rows of ``[x, y, altitude]``, m) of steps
+        ``first_step``, ``first_step + 1``, ...; steps counted before are skipped."""
+        skip = max(0, self._seen + 1 - first_step)
+        positions = positions[skip:]
+        step = first_step + skip
         while len(positions):
             take = min(len(positions), self.CHUNK - self._rows)
-            self._buffer[self._rows : self._rows + take] = positions[:take]
+            self._positions[self._rows : self._rows + take] = positions[:take]
+            self._steps[self._rows : self._rows + take] = np.arange(step, step + take)
             self._rows += take
+            self._seen = step + take - 1
             positions = positions[take:]
+            step += take
             if self._rows == self.CHUNK:
                 self._measure()
 
     def _measure(self) -> None:
-        points = self._buffer[: self._rows]
-        clearance = hurdle_clearance(points[:, 0], points[:, 1], points[:, 2], self._hurdles)
-        finite = clearance[np.isfinite(clearance)]
-        if finite.size:
-            self._nearest = min(self._nearest, float(finite.min()))
+        points = self._positions[: self._rows]
+        for index, hurdle in enumerate(self._hurdles):
+            clearance = hurdle_clearance(points[:, 0], points[:, 1], points[:, 2], [hurdle])
+            finite = clearance[np.isfinite(clearance)]
+            if finite.size:
+                self._nearest[index] = min(self._nearest[index], float(finite.min()))
+            inside = np.flatnonzero(clearance < 0.0)
+            if inside.size and self._entered[index] is None:
+                self._entered[index] = float(self._steps[inside[0]] * self._dt)
         self._rows = 0
 
     def nearest(self) -> float | None:
-        """The smallest clearance so far, m (None if no hurdle was ever beside the track)."""
+        """The smallest clearance to any hurdle so far, m (None if none was ever beside the
+        track)."""
         if self._rows:
             self._measure()
-        return self._nearest if math.isfinite(self._nearest) else None
+        nearest = min(self._nearest, default=math.inf)
+        return nearest if math.isfinite(nearest) else None
+
+    def entered(self, index: int) -> tuple[float, float] | None:
+        """When the track first entered hurdle ``index`` (s) and how deep it went (m), or None."""
+        if self._rows:
+            self._measure()
+        when = self._entered[index]
+        return None if when is None else (when, -self._nearest[index])
+
+
+def _watch_block(watch: ClearanceWatch, simulation: Simulation) -> None:
+    """Count the positions of the block ``simulation`` flew last into ``watch``."""
+    track = simulation.block_track
+    watch.add(track, simulation.steps - (len(track) - 1))
 
 
 def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
@@ -207,6 +313,20 @@ def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
                              f"{list(there)}: it is closed in by {names}")
 
 
+def _route_fraction(follower: WaypointFollower, state: np.ndarray) -> float:
+    """How much of the route is flown, 0 to 1: the waypoints reached, and the way to the next
+    one by the vehicle's straight-line distance to it."""
+    legs = len(follower.route) - 1
+    reached = len(follower.reached)
+    if reached >= legs:
+        return 1.0
+    here = (float(state[S.X]), float(state[S.Y]), float(-state[S.Z]))
+    start, target = follower.route[reached], follower.route[reached + 1]
+    length = math.dist(start, target)
+    along = 1.0 if length == 0.0 else min(1.0, max(0.0, 1.0 - math.dist(here, target) / length))
+    return (reached + along) / legs
+
+
 def fly(scenario: Scenario | str | os.PathLike[str], *,
         progress: Progress | None = None) -> Mission:
     """Fly ``scenario`` (a :class:`Scenario`, a built-in name or a YAML path) from its start
@@ -214,9 +334,12 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     :meth:`~Mission.summary` gives the mission's figures.
 
     The flight ends hovering at the last waypoint (status ``"completed"``), at the scenario's time
-    limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``) or
-    when the numbers fail (``"diverged"``); in every case the log up to the end is returned and
-    ``message`` says why it ended.  ``progress`` is called now and then with the simulated time.
+    limit (``"time_limit"``), hovering where no route on keeps the clearance (``"no_route"``),
+    when the numbers fail (``"diverged"``) or on any other error in flight (``"error"``); in every
+    case the log up to the end is returned and ``message`` says why it ended (see
+    :class:`Mission` for ``"collided"`` and ``"off_track"``).  Ctrl-C stops the flight and raises
+    :class:`FlightInterrupted`, which holds the mission flown so far.  ``progress`` is called now
+    and then with the share of the route flown so far, 0 to 1.
     With the geometric avoider, a route that cannot be flown is refused before take-off
     (:class:`~quadpilot.errors.InputError`).
     """
@@ -236,12 +359,13 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                             environment=plan.environment, dt=plan.simulation.dt,
                             log_every=plan.log_steps())
     # a full log has every step: the summary measures the clearance on it, after the flight
-    watch = ClearanceWatch(plan.hurdles) if plan.hurdles and plan.log_steps() > 1 else None
-    if watch is not None:
-        watch.add(np.array([plan.start], dtype=np.float64))
+    watch = (ClearanceWatch(plan.hurdles, plan.simulation.dt)
+             if plan.hurdles and plan.log_steps() > 1 else None)
     follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
                                 tick=plan.guidance_steps(), avoider=avoider)
     limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
+    tick = plan.guidance_steps()
+    block = tick * max(1, round(1.0 / (tick * plan.simulation.dt)))  # about 1 s: Ctrl-C is heard
     done = 0
     status: MissionStatus = "completed"
     message = ""
@@ -258,28 +382,38 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                 message = (f"the time limit of {plan.simulation.time_limit:g} s ran out with "
                            f"{len(follower.reached)} of {len(plan.waypoints)} waypoints reached")
                 break
-            steps = min(decision.steps, limit - done)
-            track = simulation.run_leg(decision.leg, decision.since_start, steps)
+            steps = min(decision.steps, limit - done, block)
+            simulation.run_leg(decision.leg, decision.since_start, steps)
             if watch is not None:
-                watch.add(track[1:])  # its first row is the last of the block before
+                _watch_block(watch, simulation)
             done += steps
             if progress is not None:
-                progress(simulation.time)
+                progress(_route_fraction(follower, simulation.state))
     except FlightDiverged as error:
-        if watch is not None:
-            watch.add(simulation.block_track[1:])  # the failed block's good steps
         status = "diverged"
         message = str(error)
         flight = error.flight
+    except KeyboardInterrupt:
+        status = "interrupted"
+        message = f"interrupted at t = {simulation.time:.3f} s"
+    except Exception as error:  # guidance, geometry...: keep what was flown, say what failed
+        status = "error"
+        message = f"the flight stopped at t = {simulation.time:.3f} s: {_described(error)}"
     if status == "completed" and follower.failure is not None:
         status = "no_route"
         message = f"stopped hovering: {follower.failure}"
     if flight is None:
         flight = simulation.flight()
     detections = tuple(getattr(avoider, "detections", ()))
-    return Mission(flight=flight, scenario=plan, status=status, message=message,
-                   reached_times=tuple(follower.reached), finished_at=follower.finished_at,
-                   wall_time_s=time.perf_counter() - started, detections=detections,
-                   inserted=tuple(follower.inserted), legs=tuple(follower.legs),
-                   reference_length_m=reference,
-                   min_clearance_m=None if watch is None else watch.nearest())
+    if watch is not None:  # the block an error or Ctrl-C cut short, if not counted yet
+        _watch_block(watch, simulation)
+    mission = _judged(Mission(
+        flight=flight, scenario=plan, status=status, message=message,
+        reached_times=tuple(follower.reached), finished_at=follower.finished_at,
+        wall_time_s=time.perf_counter() - started, detections=detections,
+        inserted=tuple(follower.inserted), legs=tuple(follower.legs),
+        reference_length_m=reference,
+        min_clearance_m=None if watch is None else watch.nearest()), watch)
+    if status == "interrupted":
+        raise FlightInterrupted(mission)
+    return mission

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from quadpilot.control import Controller
 from quadpilot.experiments import Axis, StepResult, step_experiment
+from quadpilot.io import atomic_write
 from quadpilot.mission import Mission, fly
 from quadpilot.plots import plot_avoidance, plot_step, plot_track
 from quadpilot.scenario import load_scenario
@@ -105,7 +106,10 @@ def reproduce(folder: Path) -> list[Path]:
         "![Fig. 10, geometric](fig10_geometric.png)",
         "",
     ]
-    path = folder / "report.md"
-    path.write_text("\n".join(report), encoding="utf-8")
-    written.append(path)
+    text = "\n".join(report)
+
+    def write(temporary: Path) -> None:
+        temporary.write_text(text, encoding="utf-8")
+
+    written.append(atomic_write(folder / "report.md", write))
     return written

@@ -287,7 +287,7 @@ class Simulation:
     ) -> None:
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
-        self.controller = controller if controller is not None else Controller.preset("paper")
+        self.controller = controller if controller is not None else Controller.for_vehicle(vehicle)
         if not (math.isfinite(dt) and dt > 0.0):
             raise InputError(f"dt must be a positive number of seconds, got {dt}")
         if isinstance(log_every, bool) or not (isinstance(log_every, int) and log_every >= 1):
@@ -341,6 +341,11 @@ class Simulation:
     def capacity(self) -> int:
         """How many log rows the buffers hold before they must grow."""
         return self._capacity
+
+    @property
+    def steps(self) -> int:
+        """Steps flown so far (the current state is this step's)."""
+        return self._steps
 
     @property
     def time(self) -> float:
@@ -454,19 +459,16 @@ class Simulation:
         row[T.LEG_KIND] = T.KIND_STOP
         return row
 
-    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> np.ndarray:
+    def run_leg(self, leg: np.ndarray, since_start: float, steps: int) -> None:
         """Fly ``steps`` steps along ``leg`` (from :meth:`leg`), whose set-point started moving
         ``since_start`` seconds before this block.  The set-point moves at every step inside the
-        compiled loop; this is the guidance loop's fast path.
-
-        Returns :attr:`block_track`: the position of every step of this block, whatever the
-        log keeps (a view that the next block overwrites)."""
+        compiled loop; this is the guidance loop's fast path.  Afterwards :attr:`block_track`
+        holds the position of every step of this block, whatever the log keeps."""
         row = leg.copy()
         row[T.LEG_TIME] = since_start
         if self._track.shape[0] < steps + 1:
             self._track = np.empty((max(steps + 1, 2 * self._track.shape[0]), 3))
         self._advance(row.reshape(1, SETPOINT_SIZE), LEG_MODE, steps, self._track[: steps + 1])
-        return self.block_track
 
     def _advance(self, rows: np.ndarray, kernel_mode: int, n_steps: int,
                  track: np.ndarray | None = None) -> None:
