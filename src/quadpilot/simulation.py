@@ -509,19 +509,23 @@ class Simulation:
         the controller's output for it (without advancing its memory) as the last row."""
         logged = self._rows
         rows = logged + 1 if complete else logged
-        states = np.empty((rows, S.SIZE))
-        references = np.empty((rows, 6))
-        inputs = np.empty((rows, 4))
-        rotor_commands = np.empty((rows, 4))
-        saturated = np.empty(rows)
-        states[:logged] = self._states[:logged]
-        references[:logged] = self._references[:logged]
-        inputs[:logged] = self._inputs[:logged]
-        rotor_commands[:logged] = self._rotor_commands[:logged]
-        saturated[:logged] = self._saturated[:logged]
+
+        def kept(log: np.ndarray, columns: slice | None = None) -> np.ndarray:
+            values = log[:, columns] if columns is not None else log
+            out = np.empty((rows, *values.shape[1:]))
+            out[:logged] = values[:logged]
+            return out
+
+        rigid_body = kept(self._states, slice(0, S.RIGID_BODY_SIZE))
+        rotor_speeds = kept(self._states, slice(S.ROTOR, S.SIZE))
+        references = kept(self._references)
+        inputs = kept(self._inputs)
+        rotor_commands = kept(self._rotor_commands)
+        saturated = kept(self._saturated)
         aggregates = self._aggregates.copy()
         if complete:
-            states[-1] = self._current
+            rigid_body[-1] = self._current[: S.RIGID_BODY_SIZE]
+            rotor_speeds[-1] = self._current[S.ROTOR :]
             if self._last is not None:
                 setpoint, mode = self._last
                 saturated[-1] = control(
@@ -539,8 +543,8 @@ class Simulation:
         channels = flight_channels(references, inputs, rotor_commands, saturated)
         return Flight(
             t=t,
-            states=states[:, : S.RIGID_BODY_SIZE].copy(),
-            rotor_speeds=states[:, S.ROTOR :].copy(),
+            states=rigid_body,
+            rotor_speeds=rotor_speeds,
             vehicle=self.vehicle,
             environment=self.environment,
             dt=self.dt * self.log_every,

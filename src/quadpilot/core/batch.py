@@ -29,7 +29,7 @@ def _fly_one(
     reference = np.empty(6)
     command_inputs = np.empty(4)
     command_rotors = np.empty(4)
-    counts = aggregates[vehicle]
+    counts = aggregates[vehicle].copy()  # a vehicle's own, off the shared array while flying
     for k in range(size):
         current[k] = state0[k]
     done = 0
@@ -67,6 +67,8 @@ def _fly_one(
         for k in range(size):
             current[k] = following[k]
         done = i + 1
+    for k in range(counts.shape[0]):
+        aggregates[vehicle, k] = counts[k]
     result[vehicle, 0] = done
     result[vehicle, 1] = status
 

@@ -198,6 +198,7 @@ def fly_closed_loop(
     spare_reference = np.empty(6)
     spare_inputs = np.empty(4)
     spare_rotors = np.empty(4)
+    counts = aggregates.copy()  # counted here, written back when the block ends
     for j in range(size):
         current[j] = state0[j]
     row = 0
@@ -218,7 +219,7 @@ def fly_closed_loop(
         else:
             flag = control(current, setpoints[0] if constant else setpoints[i], mode, params,
                            gains, memory, reference, command_inputs, command_rotors)
-        note_sample(current, flag, aggregates)
+        note_sample(current, flag, counts)
         if tracking:
             track[i, 0] = current[S.X]
             track[i, 1] = current[S.Y]
@@ -250,8 +251,10 @@ def fly_closed_loop(
                     rotor_commands[row, k] = command_rotors[k]
                 saturated[row] = flag
                 row += 1
+            aggregates[:] = counts
             return i + 1, status, row
         current, following = following, current
+    aggregates[:] = counts
     for j in range(size):
         final[j] = current[j]
     if tracking:
