@@ -152,7 +152,7 @@ def test_a_sweep_whose_every_run_is_invalid_fails(tmp_path: Path) -> None:
         ("scenario: paper-square\nruns: 2\nvary: {start: {}}\n", "exactly one of"),
         ("scenario: nowhere.yaml\nruns: 2\n", "no such file"),
         ("scenario: paper-square\nruns: 20\nvary: {vehicle.mas: {normal: {mean: 0.5, std: 0}}}\n",
-         "no run is a valid scenario (runs 0-7 checked); run 0: vehicle: mas: Extra inputs"),
+         "vary/grid path 'vehicle.mas' is not a scenario field"),
         ("scenario: paper-square\nruns: 1\nvary: {start: {uniform: {low: [0, 0], high: [1, 1]}}}"
          "\n", "no run is a valid scenario (run 0 checked); run 0: start: "),
     ],
@@ -287,8 +287,10 @@ def test_the_command_counts_only_the_new_runs_of_a_resumed_sweep(tmp_path: Path)
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        ("  vehicle.mas: {normal: {mean: 0.5, std: 0.01}}", "vehicle: mas: Extra inputs"),
-        ("  start: {uniform: {low: [0, 0], high: [1, 1]}}", "start: "),
+        ("  vehicle.mas: {normal: {mean: 0.5, std: 0.01}}",
+         "vary/grid path 'vehicle.mas' is not a scenario field"),
+        ("  start: {uniform: {low: [0, 0], high: [1, 1]}}",
+         "no run is a valid scenario (runs 0-5 checked); run 0: start: "),
     ],
 )
 def test_the_command_refuses_bad_draws_up_front(tmp_path: Path, extra: str, message: str
@@ -296,7 +298,7 @@ def test_the_command_refuses_bad_draws_up_front(tmp_path: Path, extra: str, mess
     path = write_sweep(tmp_path, extra=extra)
     code, stdout, stderr = _cli("sweep", str(path), "--out", str(tmp_path / "out"))
     assert code == 2, stdout + stderr
-    assert stderr.count("\n") == 1 and message in stderr and "no run is a valid" in stderr
+    assert stderr.count("\n") == 1 and message in stderr
     assert not (tmp_path / "out").exists()
 
 
