@@ -74,7 +74,7 @@ def test_the_aggregates_are_the_whole_flights(full: qp.Flight) -> None:
     assert 0.0 < climb.flight().aggregates["saturated_fraction"] < 1.0
 
 
-def test_an_hour_at_ten_hertz_needs_only_its_rows() -> None:
+def test_ten_minutes_at_ten_hertz_need_only_their_rows() -> None:
     """Ten minutes of hover logged at 10 Hz: 6001 rows, buffers of about that size, and a peak
     of a few megabytes (every step would take about 150 MB)."""
     vehicle = qp.Vehicle.preset("luukkonen2011")
