@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import quadpilot as qp
+from quadpilot.metrics import hurdle_clearance
 
 HOVER = np.array([0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
 TARGET = [3.0, -2.0, 12.0, 0.4]
@@ -78,6 +79,8 @@ def test_ten_minutes_at_ten_hertz_need_only_their_rows() -> None:
     """Ten minutes of hover logged at 10 Hz: 6001 rows, buffers of about that size, and a peak
     of a few megabytes (every step would take about 150 MB)."""
     vehicle = qp.Vehicle.preset("luukkonen2011")
+    # compiled (or loaded from the cache) first: the compiler's memory is not the log's
+    qp.Simulation(vehicle, HOVER, log_every=100).run([0.0, 0.0, 10.0, 0.0], 0.1)
     tracemalloc.start()
     try:
         simulation = qp.Simulation(vehicle, HOVER, log_every=100)
@@ -176,7 +179,7 @@ def test_a_mission_logged_at_ten_hertz_reports_what_the_whole_flight_did() -> No
     assert len(sparse.flight) == math.ceil(steps / 100) + 1
     np.testing.assert_array_equal(sparse.flight.states[:-1], full.flight.states[:-1:100])
     np.testing.assert_array_equal(sparse.flight.states[-1], full.flight.states[-1])
-    assert full.min_clearance_m is None and sparse.min_clearance_m is not None
+    assert full.min_clearance_m is not None and sparse.min_clearance_m is not None
     whole, thin = full.summary(), sparse.summary()
     for name in ("max_tilt_deg", "saturated_fraction", "min_clearance_m", "collided", "status",
                  "waypoints_reached", "simulated_time_s", "flight_time_s"):
@@ -188,8 +191,13 @@ def test_a_full_log_is_measured_after_the_flight() -> None:
     import dataclasses
 
     flown = qp.fly("paper-hurdle")
-    assert flown.min_clearance_m is None  # the summary measures it on the log
-    assert flown.summary()["min_clearance_m"] > 0.8
+    # measured once on the log after the flight, not again by the summary
+    assert flown.min_clearance_m is not None and flown.min_clearance_m > 0.8
+    assert flown.summary()["min_clearance_m"] == flown.min_clearance_m
+    track = flown.flight
+    assert flown.min_clearance_m == pytest.approx(float(hurdle_clearance(
+        track.states[:, 0], track.states[:, 1], track.altitude, flown.scenario.hurdles).min()),
+        abs=1e-12)
     without = dataclasses.replace(flown, flight=dataclasses.replace(flown.flight, aggregates={}))
     assert flown.summary()["max_tilt_deg"] == pytest.approx(without.summary()["max_tilt_deg"],
                                                             rel=1e-12)

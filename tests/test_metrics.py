@@ -67,3 +67,35 @@ def test_bad_arguments() -> None:
         step_info(T, np.zeros_like(T), target=0.0)
     with pytest.raises(ValueError, match="same length"):
         step_info(T, np.zeros(3), target=1.0)
+
+
+def test_hurdle_clearance_is_the_signed_distance_shapely_measures() -> None:
+    import shapely
+
+    from quadpilot.metrics import distance_to_polyline, hurdle_clearance
+    from quadpilot.scenario import Hurdle
+
+    rng = np.random.default_rng(7)
+    walls = [Hurdle(name="wall", vertices=[(2.0, -1.0), (3.0, -1.0), (3.0, 1.0), (2.0, 1.0)]),
+             Hurdle(name="low", vertices=[(-4.0, 0.0), (-2.0, 3.0), (-5.0, 2.0)], height=5.0)]
+    x, y = rng.uniform(-6.0, 6.0, 2000), rng.uniform(-4.0, 4.0, 2000)
+    altitude = rng.uniform(0.0, 10.0, 2000)
+    expected = np.full(2000, np.inf)
+    for wall in walls:
+        polygon = wall.polygon()
+        points = shapely.points(x, y)
+        signed = np.where(shapely.contains(polygon, points), -1.0, 1.0) * shapely.distance(
+            polygon.exterior, points)
+        if wall.height is not None:
+            signed = np.where(altitude < wall.height, signed, np.inf)
+        expected = np.minimum(expected, signed)
+    clearance = hurdle_clearance(x, y, altitude, walls)
+    np.testing.assert_allclose(clearance, expected, rtol=0.0, atol=1e-12)
+    assert np.any(clearance < 0.0)  # some points are inside
+    assert np.any(np.isinf(hurdle_clearance(x, y, altitude, walls[1:])))  # some above 'low'
+    # the polyline distance in 3-D against the closed form for one segment
+    points = rng.uniform(-2.0, 2.0, (500, 3))
+    along = np.clip(points[:, 0], 0.0, 1.0)
+    direct = np.linalg.norm(points - np.column_stack([along, 0 * along, 0 * along]), axis=1)
+    np.testing.assert_allclose(distance_to_polyline(points, np.array([[0.0, 0, 0], [1, 0, 0]])),
+                               direct, rtol=0.0, atol=1e-12)

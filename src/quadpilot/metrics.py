@@ -116,19 +116,18 @@ def distance_to_polyline(points: np.ndarray, vertices: np.ndarray) -> np.ndarray
     (m, d), in as many dimensions as the arrays have columns."""
     points = np.asarray(points, dtype=np.float64)
     vertices = np.asarray(vertices, dtype=np.float64)
-    best = np.full(points.shape[0], np.inf)
     if vertices.shape[0] == 1:
         return np.asarray(np.linalg.norm(points - vertices[0], axis=1))
+    best = np.full(points.shape[0], np.inf)  # squared distances until the end
     for start, end in itertools.pairwise(vertices):
         along = end - start
         length2 = float(along @ along)
-        if length2 == 0.0:
-            nearest = np.broadcast_to(start, points.shape)
-        else:
-            fraction = np.clip((points - start) @ along / length2, 0.0, 1.0)
-            nearest = start + fraction[:, None] * along
-        np.minimum(best, np.linalg.norm(points - nearest, axis=1), out=best)
-    return best
+        gap = points - start
+        if length2 > 0.0:
+            fraction = np.clip(gap @ along / length2, 0.0, 1.0)
+            gap -= fraction[:, None] * along
+        np.minimum(best, np.einsum("ij,ij->i", gap, gap), out=best)
+    return np.asarray(np.sqrt(best))
 
 
 def hurdle_clearance(x: np.ndarray, y: np.ndarray, altitude: np.ndarray,
@@ -138,11 +137,11 @@ def hurdle_clearance(x: np.ndarray, y: np.ndarray, altitude: np.ndarray,
     with no hurdle around."""
     clearance = np.full(x.shape[0], np.inf)
     for hurdle in hurdles:
-        polygon = hurdle.polygon()
-        distance = shapely.distance(polygon.exterior, shapely.points(x, y))
-        inside = shapely.contains_xy(polygon, x, y)
-        signed = np.where(inside, -distance, distance)
-        if hurdle.height is not None:
-            signed = np.where(altitude < hurdle.height, signed, np.inf)
-        clearance = np.minimum(clearance, signed)
+        beside = np.flatnonzero(altitude < hurdle.height) if hurdle.height is not None else (
+            slice(None))
+        px, py = x[beside], y[beside]
+        ring = np.array([*hurdle.vertices, hurdle.vertices[0]], dtype=np.float64)
+        distance = distance_to_polyline(np.column_stack([px, py]), ring)
+        inside = shapely.contains_xy(hurdle.polygon(), px, py)
+        clearance[beside] = np.minimum(clearance[beside], np.where(inside, -distance, distance))
     return clearance

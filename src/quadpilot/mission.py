@@ -65,6 +65,10 @@ class Mission:
     reference_length_m: float | None = None  # shortest safe route through the waypoints
     # to the hurdles, over every step flown, measured in flight when the log skips steps
     min_clearance_m: float | None = None
+    # per logged row, the 3-D distance (m) from the vehicle to the planned legs (the start, then
+    # each waypoint, with any detour the avoider inserted)
+    cross_track_m: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0),
+                                                  repr=False, compare=False)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as CSV (:meth:`Flight.to_csv`)."""
@@ -91,7 +95,7 @@ class Mission:
         flight = self.flight
         scenario = self.scenario
         track = _track(flight)
-        cross_track = self.cross_track()
+        cross_track = self.cross_track_m
         steps = np.diff(track, axis=0)
         if flight.aggregates:  # over every step, not only the logged rows
             max_tilt = flight.aggregates["max_tilt_deg"]
@@ -145,15 +149,6 @@ class Mission:
                 summary["collided"] = nearest < 0.0
         return summary
 
-    def cross_track(self) -> np.ndarray:
-        """Per sample, the 3-D distance (m) from the vehicle to the planned legs (the start, then
-        each waypoint, with any detour the avoider inserted)."""
-        track = _track(self.flight)
-        if self.legs:
-            return np.asarray(np.min([distance_to_polyline(track, np.array(leg))
-                                      for leg in self.legs], axis=0))
-        route = np.array([self.scenario.start, *self.scenario.waypoints], dtype=np.float64)
-        return distance_to_polyline(track, route)
 
 
 class FlightInterrupted(KeyboardInterrupt):
@@ -175,6 +170,18 @@ def _track(flight: Flight) -> np.ndarray:
     return np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
 
 
+def _cross_track(flight: Flight, scenario: Scenario,
+                 legs: Sequence[tuple[Point3, Point3]]) -> np.ndarray:
+    """Per row of the log, the 3-D distance (m) from the vehicle to the nearest of ``legs``, or
+    to the route through the scenario's waypoints when no leg was flown."""
+    track = _track(flight)
+    if legs:
+        return np.asarray(np.min([distance_to_polyline(track, np.array(leg)) for leg in legs],
+                                 axis=0))
+    route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+    return distance_to_polyline(track, route)
+
+
 def _described(error: Exception) -> str:
     """An unexpected error in one line: its type, message and where it was raised."""
     import traceback
@@ -184,31 +191,25 @@ def _described(error: Exception) -> str:
     return f"{type(error).__name__}: {error}{where}"
 
 
-def _judged(mission: Mission, watch: ClearanceWatch | None = None) -> Mission:
+def _judged(mission: Mission, watch: ClearanceWatch | None) -> Mission:
     """The mission with status ``"collided"`` if its track entered a hurdle, else
     ``"off_track"`` if it strayed beyond ``guidance.max_cross_track``, when it ended otherwise
-    well (completed, out of time or out of routes); the earlier reason is kept in the message."""
+    well (completed, out of time or out of routes); the earlier reason is kept in the message.
+    ``watch`` has measured the clearance to the hurdles on every step (None: no hurdles)."""
     if mission.status not in ("completed", "time_limit", "no_route"):
         return mission
     plan = mission.scenario
-    track = _track(mission.flight)
     status: MissionStatus | None = None
     message = ""
-    for index, hurdle in enumerate(plan.hurdles):
-        if watch is not None:  # measured on every step in flight: the log may skip some
-            entry = watch.entered(index)
-        else:
-            clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2], [hurdle])
-            inside = np.flatnonzero(clearance < 0.0)
-            entry = (float(mission.flight.t[inside[0]]), -float(clearance.min())) if (
-                inside.size) else None
+    entries = [] if watch is None else [watch.entered(i) for i in range(len(plan.hurdles))]
+    for index, entry in enumerate(entries):
         if entry is not None:
             status = "collided"
             message = (f"the track entered hurdle {plan.hurdle_name(index)!r} at t = "
                        f"{entry[0]:.2f} s, up to {entry[1]:.3g} m inside")
             break
     if status is None:
-        cross_track = mission.cross_track()
+        cross_track = mission.cross_track_m
         worst = int(np.argmax(cross_track))
         if cross_track[worst] > plan.guidance.max_cross_track:
             status = "off_track"
@@ -358,7 +359,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     simulation = Simulation(plan.build_vehicle(), state0, controller=plan.build_controller(),
                             environment=plan.environment, dt=plan.simulation.dt,
                             log_every=plan.log_steps())
-    # a full log has every step: the summary measures the clearance on it, after the flight
+    # a sparse log skips steps: the clearance is measured on every step in flight
     watch = (ClearanceWatch(plan.hurdles, plan.simulation.dt)
              if plan.hurdles and plan.log_steps() > 1 else None)
     follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
@@ -407,12 +408,16 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     detections = tuple(getattr(avoider, "detections", ()))
     if watch is not None:  # the block an error or Ctrl-C cut short, if not counted yet
         _watch_block(watch, simulation)
+    elif plan.hurdles:  # a full log holds every step: measure the clearance on it, once
+        watch = ClearanceWatch(plan.hurdles, plan.simulation.dt)
+        watch.add(_track(flight), 0)
     mission = _judged(Mission(
         flight=flight, scenario=plan, status=status, message=message,
         reached_times=tuple(follower.reached), finished_at=follower.finished_at,
         wall_time_s=time.perf_counter() - started, detections=detections,
         inserted=tuple(follower.inserted), legs=tuple(follower.legs),
         reference_length_m=reference,
+        cross_track_m=_cross_track(flight, plan, follower.legs),
         min_clearance_m=None if watch is None else watch.nearest()), watch)
     if status == "interrupted":
         raise FlightInterrupted(mission)

@@ -53,6 +53,7 @@ class HurdleMap:
         self.scenario = scenario
         self.clearance = scenario.avoidance.clearance
         self.footprints = [hurdle.polygon() for hurdle in scenario.hurdles]
+        self._bounds = [footprint.bounds for footprint in self.footprints]
         self.grown = [grow(footprint, self.clearance) for footprint in self.footprints]
         self.tops = [math.inf if hurdle.height is None else hurdle.height + self.clearance
                      for hurdle in scenario.hurdles]
@@ -96,7 +97,16 @@ class HurdleMap:
     def clearance_ahead(self, start: Point, end: Point, hurdles: tuple[int, ...]
                         ) -> tuple[float, list[int]]:
         """The least distance from the segment ``start``–``end`` to the footprints of
-        ``hurdles`` (∞ if none), and which of them come within 1 mm of it."""
+        ``hurdles`` that come within the clearance of it (∞ if none does), and which of them
+        come within 1 mm of that least distance."""
+        # a footprint whose bounding box is a clearance or more from the segment's is no nearer:
+        # the guidance tick asks this every 20 ms, and most of the time no hurdle is near
+        low_x, high_x = min(start[0], end[0]), max(start[0], end[0])
+        low_y, high_y = min(start[1], end[1]), max(start[1], end[1])
+        reach = self.clearance
+        hurdles = tuple(i for i in hurdles if (
+            self._bounds[i][0] - high_x < reach and low_x - self._bounds[i][2] < reach
+            and self._bounds[i][1] - high_y < reach and low_y - self._bounds[i][3] < reach))
         if not hurdles:
             return math.inf, []
         line = shapely.LineString([start, end]) if start != end else shapely.Point(start)

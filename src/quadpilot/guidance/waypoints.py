@@ -145,12 +145,12 @@ class GeometricAvoider:
 
     def monitor(self, now: float, position: Point3, previous: Point3, leg_end: Point3,
                 target: Point3) -> list[Point3] | GiveUp | None:
-        ahead = np.array(leg_end[:2]) - np.array(position[:2])
-        distance = float(np.linalg.norm(ahead))
+        ahead_x, ahead_y = leg_end[0] - position[0], leg_end[1] - position[1]
+        distance = math.hypot(ahead_x, ahead_y)
         reach = min(self.lookahead, distance)
         here = (position[0], position[1])
-        point = here if distance < 1e-6 else (position[0] + ahead[0] / distance * reach,
-                                              position[1] + ahead[1] / distance * reach)
+        point = here if distance < 1e-6 else (position[0] + ahead_x / distance * reach,
+                                              position[1] + ahead_y / distance * reach)
         hurdles = self.map.relevant(min(position[2], leg_end[2]))
         nearest, near = self.map.clearance_ahead(here, point, hurdles)
         if nearest >= self.map.clearance:
