@@ -15,7 +15,7 @@ from quadpilot.vehicle import PRESETS
 def test_luukkonen_preset(vehicle: qp.Vehicle) -> None:
     assert vehicle.mass == 0.468
     assert vehicle.inertia == (4.856e-3, 4.856e-3, 8.801e-3)
-    # ARCHITECTURE §1: hover Ω ≈ 620.6 rad/s; thrust-to-weight 2 gives Ωmax ≈ 878 rad/s
+    # docs/model.md, "Vehicles": hover Ω ≈ 620.5 rad/s; thrust-to-weight 2 gives Ωmax ≈ 878 rad/s
     assert vehicle.hover_rotor_speed(qp.Environment(), 0.0) == pytest.approx(620.5, abs=0.1)
     assert vehicle.rotor_speed_max == pytest.approx(877.5, abs=0.1)
     assert vehicle.rotor_speed_max == pytest.approx(

@@ -9,8 +9,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 from quadpilot.control import Controller
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError, QuadpilotError
-from quadpilot.flight import Flight
+from quadpilot.errors import InputError, QuadpilotError
+from quadpilot.flight import Flight, FlightDiverged
 from quadpilot.mission import Mission, fly
 from quadpilot.scenario import Scenario, load_scenario
 from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop

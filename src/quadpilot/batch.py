@@ -16,8 +16,8 @@ from quadpilot.core import state as S
 from quadpilot.core.control import SETPOINT_SIZE
 from quadpilot.core.loop import new_aggregates
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError, describe_failure, flight_diverged
-from quadpilot.flight import Flight
+from quadpilot.errors import InputError
+from quadpilot.flight import Flight, FlightDiverged, describe_failure, flight_diverged
 from quadpilot.simulation import (
     SetpointMode,
     flight_aggregates,

@@ -17,9 +17,9 @@ from rich.table import Table
 
 from quadpilot import __version__
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError, describe_validation_error
+from quadpilot.errors import InputError, describe_validation_error
 from quadpilot.experiments import ATTITUDE_AXES, UNITS, Axis, StepResult, step_experiment
-from quadpilot.flight import Flight
+from quadpilot.flight import Flight, FlightDiverged
 from quadpilot.io import require_parquet, staged_directory, write_json
 from quadpilot.mission import FlightInterrupted, Mission
 from quadpilot.mission import fly as fly_mission

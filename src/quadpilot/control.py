@@ -1,8 +1,8 @@
 """Controller gains: typed, validated, with the paper's preset.
 
-The cascade (ARCHITECTURE §2, compiled in :mod:`quadpilot.core.control`): an outer position and
-altitude loop gives desired roll, pitch and total thrust; an inner attitude loop gives the torques;
-every derivative term acts on the measured state.
+The cascade (docs/control.md, "The cascade"; compiled in :mod:`quadpilot.core.control`): an outer
+position and altitude loop gives desired roll, pitch and total thrust; an inner attitude loop gives
+the torques; every derivative term acts on the measured state.
 
 How the outer-loop gains of the ``paper`` preset were chosen (the paper gives none).  Linearised
 about hover, a horizontal channel is ``ẍ = g·tilt``, the tilt follows the inner loop

@@ -113,7 +113,7 @@ def step_experiment(
     Attitude steps (roll, pitch, yaw) fly the inner loop alone with the thrust held at the
     weight; position and altitude steps fly the whole cascade.  With ``ideal`` the controller's
     u1..u4 are applied exactly, with no rotor limits.  The flight fails with
-    :class:`~quadpilot.errors.FlightDiverged` only if the numbers do.  (A batch of one: see
+    :class:`~quadpilot.flight.FlightDiverged` only if the numbers do.  (A batch of one: see
     :func:`step_grid` for many controllers at once.)
     """
     law = controller if controller is not None else Controller.for_vehicle(

@@ -1,7 +1,10 @@
-"""The log of one flight and the files it is written to."""
+"""The log of one flight, the files it is written to, and the error of a flight that failed
+numerically (which carries the log up to the failure)."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +14,7 @@ import numpy as np
 
 from quadpilot.core import state as S
 from quadpilot.environment import Environment
+from quadpilot.errors import QuadpilotError
 from quadpilot.io import atomic_write
 from quadpilot.vehicle import Vehicle
 
@@ -125,3 +129,49 @@ class Flight:
         table = pa.table({name: np.ascontiguousarray(values)
                           for name, values in self.table().items()})
         return atomic_write(path, lambda temporary: pq.write_table(table, temporary))
+
+
+class FlightDiverged(QuadpilotError):
+    """A flight stopped because its state became non-finite or its pitch reached ±90°.
+
+    ``flight`` holds the log up to the last good step and can still be saved; ``time`` and
+    ``state`` describe the step that failed.
+    """
+
+    def __init__(self, message: str, flight: Flight, time: float, state: dict[str, float]):
+        super().__init__(message)
+        self.flight = flight
+        self.time = time
+        self.state = state
+
+
+
+
+def describe_failure(status: int, time: float, state: np.ndarray) -> str:
+    """One line saying why a compiled loop stopped with ``status`` (a ``STATUS_*`` code of
+    :mod:`quadpilot.core.state`) at ``time`` s, with the offending 16-entry ``state``."""
+    values = ", ".join(f"{name}={value:.6g}" for name, value in zip(S.RIGID_BODY_NAMES, state,
+                                                                     strict=False))
+    rotors = ", ".join(f"omega{i + 1}={state[S.ROTOR + i]:.6g}" for i in range(4))
+    if status == S.STATUS_NON_FINITE:
+        reason = "the state became non-finite"
+    elif status == S.STATUS_PITCH_SINGULAR:
+        reason = (f"pitch reached {math.degrees(state[S.PITCH]):.3f}°, within "
+                  f"{math.degrees(S.PITCH_MARGIN):.2f}° of the Euler-angle singularity at ±90°")
+    else:
+        raise ValueError(f"status {status} is not a failure")
+    return f"flight diverged at t = {time:.6g} s: {reason} [{values}, {rotors}]"
+
+
+def flight_diverged(status: int, time: float, state: np.ndarray, flight: Flight
+                    ) -> FlightDiverged:
+    """The error for a flight that stopped with ``status`` at ``time`` s in the 16-entry
+    ``state``; ``flight`` is the log up to it, returned marked ``"diverged"``."""
+    message = describe_failure(status, time, state)
+    names = [*S.RIGID_BODY_NAMES, "omega1", "omega2", "omega3", "omega4"]
+    return FlightDiverged(
+        message,
+        dataclasses.replace(flight, status="diverged", message=message),
+        time,
+        dict(zip(names, (float(value) for value in state), strict=True)),
+    )

@@ -17,8 +17,8 @@ import numpy as np
 import shapely
 
 from quadpilot.core import state as S
-from quadpilot.errors import FlightDiverged, InputError
-from quadpilot.flight import Flight
+from quadpilot.errors import InputError
+from quadpilot.flight import Flight, FlightDiverged
 from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.guidance.waypoints import (
     Avoider,

@@ -26,8 +26,8 @@ from quadpilot.core.loop import (
     note_sample,
 )
 from quadpilot.environment import Environment
-from quadpilot.errors import FlightDiverged, InputError, flight_diverged
-from quadpilot.flight import Flight
+from quadpilot.errors import InputError
+from quadpilot.flight import Flight, FlightDiverged, flight_diverged
 from quadpilot.vehicle import Vehicle
 
 
@@ -118,7 +118,7 @@ def open_loop(
     ``duration`` must be a whole number of steps ``dt``.  With a motor time constant the rotors
     start at ``rotor_speeds0`` (default: the first command) and lag behind the command.
 
-    Raises :class:`~quadpilot.errors.FlightDiverged` if the state becomes non-finite or the pitch
+    Raises :class:`~quadpilot.flight.FlightDiverged` if the state becomes non-finite or the pitch
     reaches ±90°; its ``flight`` holds the log up to the failure.
     """
     env = environment if environment is not None else Environment()
@@ -386,7 +386,7 @@ class Simulation:
     ) -> None:
         """Fly ``duration`` seconds (a whole number of steps) toward ``setpoints``.
 
-        Raises :class:`~quadpilot.errors.FlightDiverged` if the flight fails numerically; the
+        Raises :class:`~quadpilot.flight.FlightDiverged` if the flight fails numerically; the
         simulation then refuses to go on, and :meth:`flight` still returns the log up to the
         failure.
         """
@@ -573,7 +573,7 @@ def fly_to(
     """Fly the cascade controller from ``state0`` toward ``setpoint`` = ``[x, y, altitude, yaw]``
     (m, m, m above the origin, rad), or an (n_steps, 4) schedule of them, for ``duration`` s.
 
-    Raises :class:`~quadpilot.errors.FlightDiverged` (with the partial log) on numerical failure.
+    Raises :class:`~quadpilot.flight.FlightDiverged` (with the partial log) on numerical failure.
     """
     simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
                             dt=dt, ideal=ideal)

@@ -38,9 +38,12 @@ import pydantic
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+import quadpilot
 from quadpilot._types import Number
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, write_json
+from quadpilot.mission import fly
+from quadpilot.plots import sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 
 Value = Number | list[Number]
@@ -184,8 +187,6 @@ def draw_run(sweep: Sweep, base: Mapping[str, Any], index: int) -> tuple[dict[st
 def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]:
     """Fly run ``index`` and return its row of the results table (it never raises for a bad
     draw or a failed flight: the row says what happened)."""
-    from quadpilot.mission import fly
-
     row: dict[str, Any] = {"run": index}
     try:
         data, values = draw_run(sweep, base, index)
@@ -277,9 +278,7 @@ def _check_draws(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
 
 
 def _quadpilot_version() -> str:
-    import quadpilot
-
-    return str(quadpilot.__version__)
+    return str(quadpilot.__version__)  # read when asked: a test stands in another version
 
 
 def _base_data(scenario: Scenario) -> dict[str, Any]:
@@ -350,7 +349,6 @@ def _sigint_ignored() -> Iterator[None]:
 def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any]) -> None:
     """A worker process: says it is ready, then flies each run index it receives."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the workers on Ctrl-C
-    import quadpilot.mission  # noqa: F401  (ready means ready to fly)
 
     connection.send(None)
     while True:
@@ -800,8 +798,6 @@ def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[dict[str, st
 
 
 def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
-    from quadpilot.plots import sweep_figures
-
     total = len(rows)
     success = [row for row in rows if row["status"] == "completed"
                and row["reached_all_waypoints"] == "True" and row["collided"] != "True"]

@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from quadpilot._types import NonNegative, Positive
 from quadpilot.core.atmosphere import SEA_LEVEL_DENSITY, STANDARD_GRAVITY
+from quadpilot.environment import Environment
 
 # Rotor speeds are quoted in rad/s everywhere; some sources give coefficients per RPM².
 RPM = 2.0 * math.pi / 60.0  # rad/s per revolution per minute
@@ -77,15 +78,14 @@ class Vehicle(BaseModel):
         """The names of the built-in vehicles."""
         return sorted(PRESETS)
 
-    def hover_rotor_speed(self, environment: Any = None, altitude: float = 0.0) -> float:
+    def hover_rotor_speed(self, environment: Environment | None = None, altitude: float = 0.0
+                          ) -> float:
         """The rotor speed (rad/s) at which four rotors carry the weight at ``altitude``.
 
         ``altitude`` is the height above the NED origin, m (see :class:`quadpilot.Environment`).
 
         ``environment`` is a :class:`quadpilot.Environment` (default: standard gravity, COESA).
         """
-        from quadpilot.environment import Environment
-
         env = environment if environment is not None else Environment()
         ratio = env.density(altitude) / SEA_LEVEL_DENSITY
         return math.sqrt(self.mass * env.gravity / (4.0 * self.thrust_coefficient * ratio))
