@@ -392,7 +392,7 @@ def reproduce(
 
 
 @app.command(help=(
-    "Fly many runs of a scenario with fields drawn at random or on a grid (see the README) and "
+    "Fly many runs of a scenario with fields drawn at random or on a grid (see docs/sweeps.md) and "
     "write results.csv (one row a run, appended as runs finish), results.parquet when pyarrow "
     "is installed, and report.md with its figures. Interrupted, the finished runs are kept: "
     "the same command again runs only what is missing. Runs go to local worker processes, or "
