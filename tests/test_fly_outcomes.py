@@ -183,3 +183,44 @@ def test_ctrl_c_is_a_keyboard_interrupt_for_library_callers(
 
     sent = pickle.loads(pickle.dumps(stop.value))  # as from a sweep's worker process
     assert type(sent) is KeyboardInterrupt and str(sent) == mission.message
+
+
+def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Ctrl-C after the flight, in the middle of writing flight.csv: the log is still written
+    whole, the folder is kept, the figures are skipped, one line, exit 130."""
+    import os
+
+    (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
+    write = qp.Flight.to_csv
+
+    def interrupted_write(flight: qp.Flight, path: Path) -> Path:
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands while the CSV is being written
+        return write(flight, path)
+
+    monkeypatch.setattr(qp.Flight, "to_csv", interrupted_write)
+    assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "interrupted after the flight (completed)" in err, err
+    assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
+        "flight.csv", "summary.json"]
+    rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
+    assert len(rows) == 1 + int(round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001)) + 1
+    assert _summary(tmp_path / "run")["status"] == "completed"
+
+
+def test_ctrl_c_while_the_figures_are_drawn_keeps_the_files(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
+
+    def interrupted(mission: object, path: Path) -> Path:
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", interrupted)
+    assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not every figure is drawn" in err, err
+    names = sorted(path.name for path in (tmp_path / "run").iterdir())
+    assert names[:2] == ["flight.csv", "summary.json"] and "time.png" not in names

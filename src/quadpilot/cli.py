@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import sys
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import FrameType
 from typing import Annotated, NoReturn
 
 import numpy as np
@@ -326,10 +329,17 @@ def fly(
                                           progress=lambda done: bar.update(task, completed=done))
                 except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
                     mission = stop.mission
-            summary = mission.summary()
-            _write_flight(mission.flight, folder, parquet)
-            write_json(folder / "summary.json", summary)
-            not_drawn = [] if mission.status == "interrupted" else _draw_figures(mission, folder)
+            with _interrupt_held() as pressed:  # Ctrl-C now waits until the log is written
+                summary = mission.summary()
+                write_json(folder / "summary.json", summary)
+                _write_flight(mission.flight, folder, parquet)
+            not_drawn: list[str] = []
+            stopped = mission.status == "interrupted" or pressed()
+            if not stopped:
+                try:
+                    not_drawn = _draw_figures(mission, folder)
+                except KeyboardInterrupt:  # the figures drawn so far are whole and kept
+                    stopped = True
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
@@ -345,6 +355,9 @@ def fly(
     if mission.status == "interrupted":
         _fail(f"{plan.name}: {mission.message}; the log so far is in {folder_path}/",
               EXIT_INTERRUPTED)
+    if stopped:
+        _fail(f"{plan.name}: interrupted after the flight ({mission.status}); the log and the "
+              f"summary are in {folder_path}/, not every figure is drawn", EXIT_INTERRUPTED)
     if not_drawn and mission.status == "completed":
         _fail("; ".join(not_drawn) + " (the other files are written)", EXIT_FLIGHT_FAILED)
     if not_drawn:
@@ -352,6 +365,27 @@ def fly(
                      markup=False, highlight=False, soft_wrap=True)
     if mission.status != "completed":
         _fail(f"{plan.name}: {mission.status}: {mission.message}", EXIT_FLIGHT_FAILED)
+
+
+@contextlib.contextmanager
+def _interrupt_held() -> Iterator[Callable[[], bool]]:
+    """Hold a Ctrl-C until the block ends, so that what it writes is written whole; yields a
+    function that says whether Ctrl-C was pressed.  A second Ctrl-C is not held."""
+    pressed: list[bool] = []
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        if pressed:
+            raise KeyboardInterrupt
+        pressed.append(True)
+
+    if threading.current_thread() is not threading.main_thread():  # signals reach only main
+        yield lambda: False
+        return
+    previous = signal.signal(signal.SIGINT, hold)
+    try:
+        yield lambda: bool(pressed)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _draw_figures(mission: Mission, folder: Path) -> list[str]:
@@ -489,7 +523,8 @@ def main() -> None:
         format_message = getattr(error, "format_message", None)
         if getattr(error, "exit_code", None) != EXIT_BAD_INPUT or not callable(format_message):
             raise
-        if type(error).__name__ == "Abort":
+        if type(error).__name__ == "Abort":  # the parser's word for Ctrl-C
+            errors.print("quadpilot: interrupted", markup=False, highlight=False)
             sys.exit(130)
         if type(error).__name__ == "NoArgsIsHelpError":
             console.print(format_message(), markup=False, highlight=False)
