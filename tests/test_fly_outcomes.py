@@ -206,7 +206,7 @@ def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
     assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
         "flight.csv", "summary.json"]
     rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
-    assert len(rows) == 1 + int(round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001)) + 1
+    assert len(rows) == 1 + round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001) + 1
     assert _summary(tmp_path / "run")["status"] == "completed"
 
 
@@ -224,3 +224,46 @@ def test_ctrl_c_while_the_figures_are_drawn_keeps_the_files(
     assert err.count("\n") == 1 and "not every figure is drawn" in err, err
     names = sorted(path.name for path in (tmp_path / "run").iterdir())
     assert names[:2] == ["flight.csv", "summary.json"] and "time.png" not in names
+
+
+def test_ctrl_c_while_the_command_line_loads_is_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    import builtins
+
+    from quadpilot import _launch
+
+    real_import = builtins.__import__
+
+    def loading(name: str, *args: Any, **kwargs: Any) -> Any:
+        if name == "quadpilot.cli":
+            raise KeyboardInterrupt  # Ctrl-C while numba and scipy load
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", loading)
+    with pytest.raises(SystemExit) as exit_:
+        _launch.main()
+    assert exit_.value.code == 130
+    assert capsys.readouterr().err == "quadpilot: interrupted\n"
+
+
+def test_importing_quadpilot_loads_no_compiler() -> None:
+    """`import quadpilot` is quick: its names load their modules when first used."""
+    code = ("import sys, quadpilot as qp; before = 'numba' in sys.modules; qp.fly; "
+            "print(before, 'numba' in sys.modules, all(getattr(qp, name) is not None and name "
+            "in dir(qp) for name in qp.__all__))")
+    shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.split()
+    assert shown == ["False", "True", "True"]
+
+
+def test_ctrl_c_before_take_off_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    def reading(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt  # Ctrl-C while the scenario is read
+
+    monkeypatch.setattr("quadpilot.cli.load_scenario", reading)
+    assert _cli(tmp_path, monkeypatch, "fly", "paper-square", "--out", "run") == 130
+    assert capsys.readouterr().err == "quadpilot: interrupted\n"
+    assert list(tmp_path.iterdir()) == []

@@ -3,23 +3,49 @@
 The model follows "Trajectory Tracking and Hurdle Avoidance for an Autonomous Quadrotor UAV":
 NED inertial frame, FRD body frame, state ``[x, y, z, u, v, w, p, q, r, roll, pitch, yaw]``,
 plus-configuration rotors, the US Standard Atmosphere 1976.
+
+The names below load their modules when first used (PEP 562), so that ``import quadpilot`` is
+quick and the command line can answer a Ctrl-C while numba and scipy are still loading.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-from quadpilot.control import Controller
-from quadpilot.environment import Environment
-from quadpilot.errors import InputError, QuadpilotError
-from quadpilot.flight import Flight, FlightDiverged
-from quadpilot.mission import Mission, fly
-from quadpilot.scenario import Scenario, load_scenario
-from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
-from quadpilot.vehicle import Vehicle
+import importlib
+import importlib.metadata
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
+    from quadpilot.control import Controller
+    from quadpilot.environment import Environment
+    from quadpilot.errors import InputError, QuadpilotError
+    from quadpilot.flight import Flight, FlightDiverged
+    from quadpilot.mission import Mission, fly
+    from quadpilot.scenario import Scenario, load_scenario
+    from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
+    from quadpilot.vehicle import Vehicle
 
 try:
-    __version__ = version("quadpilot")
-except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = importlib.metadata.version("quadpilot")
+except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
+
+_HOMES = {
+    "Controller": "control",
+    "Environment": "environment",
+    "InputError": "errors",
+    "QuadpilotError": "errors",
+    "Flight": "flight",
+    "FlightDiverged": "flight",
+    "Mission": "mission",
+    "fly": "mission",
+    "Scenario": "scenario",
+    "load_scenario": "scenario",
+    "Simulation": "simulation",
+    "fly_to": "simulation",
+    "hold_attitude": "simulation",
+    "open_loop": "simulation",
+    "Vehicle": "vehicle",
+}
 
 __all__ = [
     "Controller",
@@ -39,3 +65,15 @@ __all__ = [
     "load_scenario",
     "open_loop",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module 'quadpilot' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"quadpilot.{_HOMES[name]}"), name)
+    globals()[name] = value  # found once, then an ordinary attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_HOMES})

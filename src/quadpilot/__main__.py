@@ -1,5 +1,5 @@
 """``python -m quadpilot`` runs the command line."""
 
-from quadpilot.cli import main
+from quadpilot._launch import main
 
 main()

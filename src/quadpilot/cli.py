@@ -47,7 +47,7 @@ errors = Console(stderr=True)
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> NoReturn:
     errors.print(f"quadpilot: {message}", markup=False, highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
+    raise SystemExit(code)  # not typer.Exit: the parser turns Ctrl-C into that, silently
 
 
 @contextlib.contextmanager
@@ -534,4 +534,6 @@ def main() -> None:
         errors.print(f"quadpilot: {format_message()}{hint}", markup=False,
                      highlight=False, soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
+    if code == EXIT_INTERRUPTED:  # the parser's answer to a Ctrl-C that no command caught
+        errors.print("quadpilot: interrupted", markup=False, highlight=False)
     sys.exit(code if isinstance(code, int) else 0)
