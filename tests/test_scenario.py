@@ -39,7 +39,7 @@ BAD_FILES = [
     ("a string for a number", "waypoints: [[0, '5', 10]]\n", "waypoints.0.1",
      "must be a number, not '5'"),
     ("a bool for a number", "waypoints: [[0, true, 10]]\n", "waypoints.0.1",
-     "must be a number, not true (an unquoted true or false is read as a boolean"),
+     "must be a number, not true"),
     ("a list for a number", "waypoints: [[0, [1], 10]]\n", "waypoints.0.1",
      "must be a number, not [1]"),
     ("NaN", "waypoints: [[0, .nan, 10]]\n", "waypoints.0.1", "must be a finite number, not nan"),
@@ -278,3 +278,18 @@ def test_the_tilt_limit_allows_the_acceleration_it_can_give() -> None:
     assert gentle.guidance.acceleration == 5.6
     steep = GOOD + "guidance: {acceleration: 10}\ncontroller: {position: {max_tilt: 0.9}}\n"
     assert parse_scenario(steep, "x").guidance.acceleration == 10.0  # g·tan(0.9) = 12.4 m/s²
+
+
+def test_a_straight_climb_is_not_held_to_the_tilt_limit() -> None:
+    # tilting gives horizontal acceleration only: a purely vertical route may ask for more
+    climb = "start: [0, 0, 0]\nwaypoints: [[0, 0, 20], [0, 0, 5]]\nguidance: {acceleration: 8}\n"
+    assert parse_scenario(climb, "climb").guidance.acceleration == 8.0
+    sideways = climb.replace("[0, 0, 5]", "[1, 0, 5]")
+    with pytest.raises(qp.InputError, match=r"guidance\.acceleration: 8 m/s² is more than"):
+        parse_scenario(sideways, "sideways")
+
+
+def test_a_boolean_for_a_number_is_not_told_to_quote_it() -> None:
+    with pytest.raises(qp.InputError) as error:
+        parse_scenario(GOOD + "guidance: {cruise_speed: true}\n", "x")
+    assert "guidance.cruise_speed" in str(error.value) and "quote" not in str(error.value)

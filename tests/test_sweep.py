@@ -279,7 +279,7 @@ def test_the_command_counts_only_the_new_runs_of_a_resumed_sweep(tmp_path: Path)
     lines = results.read_bytes().split(b"\r\n")
     results.write_bytes(b"\r\n".join(lines[:-2]) + b"\r\n")  # the last run is missing
     code, stdout, _ = _cli("sweep", str(path), "--out", str(out))
-    assert code == 0 and "(1 new runs" in stdout, stdout
+    assert code == 0 and "(1 new run," in stdout, stdout
     code, stdout, _ = _cli("sweep", str(path), "--out", str(out))
     assert code == 0 and "(0 new runs" in stdout, stdout
 

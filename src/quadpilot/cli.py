@@ -410,8 +410,8 @@ def _draw_figures(mission: Mission, folder: Path) -> list[str]:
 
 
 @app.command(help=(
-    "Regenerate every figure of the paper (Figs. 4-10) and Table 1, with a report.md that shows "
-    "them with their metrics beside the paper's claims."
+    "Regenerate the paper's figures 4 to 10 and its Table 1, with a report.md that shows them "
+    "with their metrics beside the paper's claims."
 ))
 def reproduce(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("quadpilot-out/reproduce"),
@@ -483,7 +483,8 @@ def sweep(
                 raise
             _fail(f"{error}; {counts.done} runs are kept in {folder}/results.csv",
                   EXIT_FLIGHT_FAILED)
-    console.print(f"wrote {results} ({counts.new} new runs, {counts.failed} did not succeed); "
+    runs = "run" if counts.new == 1 else "runs"
+    console.print(f"wrote {results} ({counts.new} new {runs}, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
 
 

@@ -65,7 +65,7 @@ def _problem(item: Any) -> str:
                 f"not {context.get('actual_length')}")
     else:
         message = str(item["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
-    if isinstance(value, bool) and kind not in ("bool_type", "bool_parsing"):
+    if isinstance(value, bool) and kind in ("string_type", "literal_error", "enum"):
         message += " (an unquoted true or false is read as a boolean: quote it to mean the word)"
     return message
 

@@ -99,7 +99,8 @@ def reproduce(folder: Path) -> list[Path]:
         "avoided hurdles in its path\". Its method flags a hurdle whenever the look-ahead point "
         "comes within 3 m of any edge's infinite line, so it detects hurdles on legs that never "
         "come near them and flies detours there too (its path ratio); the geometric avoider "
-        "keeps the full clearance on the shortest route.",
+        "plans the shortest route that keeps the clearance and flies it to within the tracking "
+        "error (its min clearance above).",
         "",
         "![Fig. 9](fig9_square_route.png)",
         "![Fig. 10, the paper's method](fig10_paper_method.png)",

@@ -9,6 +9,7 @@ and the problem.
 from __future__ import annotations
 
 import importlib.resources
+import itertools
 import math
 import os
 import re
@@ -219,7 +220,10 @@ class Scenario(_Section):
         gravity = self.environment.gravity
         max_tilt = self.build_controller().position.max_tilt
         tilt_limited = gravity * math.tan(max_tilt)
-        if gravity > 0.0 and self.guidance.acceleration > tilt_limited:
+        route = [self.start, *self.waypoints]
+        horizontal = bool(self.hurdles) or any(  # only tilting moves the vehicle sideways
+            (here[0], here[1]) != (there[0], there[1]) for here, there in itertools.pairwise(route))
+        if gravity > 0.0 and horizontal and self.guidance.acceleration > tilt_limited:
             problems.append(_error(
                 ("guidance", "acceleration"),
                 f"{self.guidance.acceleration:g} m/s² is more than the tilt limit can give: "
