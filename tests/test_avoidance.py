@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
@@ -304,6 +304,8 @@ def test_a_route_lost_in_flight_ends_hovering_with_the_reason() -> None:
     scenario = parse_scenario("waypoints: [[0, 0, 5], [6, 0, 5], [6, 6, 5]]\n", "lost")
 
     class Blocked:
+        watches_until_reached: ClassVar[bool] = False
+
         def plan(self, start: tuple[float, float, float], target: tuple[float, float, float],
                  now: float) -> list[tuple[float, float, float]] | None:
             return None if target == (6.0, 6.0, 5.0) else [target]
@@ -434,6 +436,8 @@ def test_route_length() -> None:
 
 def test_no_way_to_the_first_waypoint_hovers_at_the_start() -> None:
     class Nowhere:
+        watches_until_reached: ClassVar[bool] = False
+
         def plan(self, *args: object) -> None:
             return None
 
@@ -607,3 +611,21 @@ def test_a_plan_from_inside_the_grown_hurdle_first_flies_straight_out() -> None:
     assert shapely.distance(shapely.LineString([p[:2] for p in points]),
                             scenario.hurdles[0].polygon()) >= 1.0 - 1e-9
     assert route.length < 12.0
+
+
+def test_a_new_leg_is_watched_at_the_band_again() -> None:
+    """A replan lowers the firing threshold for the push that caused it; the next leg, after a
+    waypoint, must be watched at the band again, even if the vehicle never got back beyond the
+    full clearance (a route that follows the grown outline stays just inside it)."""
+    scenario = qp.load_scenario(SUITE[0])  # block [8, 12] × [−2, 2], clearance 1
+    avoider = GeometricAvoider(HurdleMap(scenario), 5.0)
+    target = (20.0, 0.0, 10.0)
+    leg_end = (12.0, -3.0, 10.0)
+
+    def at(y: float) -> object:
+        return avoider.monitor(0.0, (8.0, y, 10.0), (7.9, y, 10.0), leg_end, target)
+
+    assert at(-2.4) == [target]  # pushed 0.4 m from the block: fires, threshold now 0.15 m
+    assert at(-2.7) is None and at(-2.95) is None  # still inside the clearance
+    avoider.reached(0)
+    assert at(-2.7) == [target]  # the new leg's watch fires at the band (0.75 m) again

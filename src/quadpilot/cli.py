@@ -390,23 +390,11 @@ def _interrupt_held() -> Iterator[Callable[[], bool]]:
 
 def _draw_figures(mission: Mission, folder: Path) -> list[str]:
     """Draw the mission figures; one that fails is reported and the others are still drawn."""
-    from quadpilot.plots import MISSION_FIGURES, mission_figures, plot_avoidance
+    from quadpilot.plots import mission_figures
 
-    try:
-        mission_figures(mission, folder)
-        return []
-    except Exception:  # find which figure failed, and draw the others
-        pass
-    draws = dict(MISSION_FIGURES)
-    if mission.scenario.hurdles:
-        draws["avoidance.png"] = plot_avoidance
-    problems = []
-    for name, draw in draws.items():
-        try:
-            draw(mission, folder / name)
-        except Exception as error:  # reported, and the other files are kept
-            problems.append(f"{name} not drawn: {type(error).__name__}: {error}")
-    return problems
+    failures: list[str] = []
+    mission_figures(mission, folder, failures)
+    return failures
 
 
 @app.command(help=(

@@ -42,12 +42,17 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) ->
     return target
 
 
-def _refuse_unsafe_target(target: Path) -> None:
-    """Refuse an output folder that cannot be made, or must not be replaced whole."""
+def refuse_path_under_a_file(target: Path) -> None:
+    """Refuse, in one line, an output folder that is, or would be inside, an existing file."""
     for folder in (target, *target.parents):
         if folder.exists() and not folder.is_dir():
             what = "output path" if folder == target else f"{folder}"
             raise InputError(f"{target}: {what} exists and is not a folder")
+
+
+def _refuse_unsafe_target(target: Path) -> None:
+    """Refuse an output folder that cannot be made, or must not be replaced whole."""
+    refuse_path_under_a_file(target)
     here = target.resolve()
     special = {Path(here.anchor): "the filesystem root"}
     with contextlib.suppress(RuntimeError, KeyError):  # no home folder known: nothing to guard

@@ -63,7 +63,8 @@ class Mission:
     inserted: tuple[Point3, ...] = ()  # waypoints the avoider added
     legs: tuple[tuple[Point3, Point3], ...] = ()  # the legs flown, with any detour
     reference_length_m: float | None = None  # shortest safe route through the waypoints
-    # to the hurdles, over every step flown, measured in flight when the log skips steps
+    # to the hurdles (m), over every step flown: measured in flight when the log skips steps,
+    # on the log after the flight otherwise; None without a hurdle beside the track
     min_clearance_m: float | None = None
     # per logged row, the 3-D distance (m) from the vehicle to the planned legs (the start, then
     # each waypoint, with any detour the avoider inserted)

@@ -251,11 +251,11 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     axes.set_aspect("equal", adjustable="datalim")
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")
-    summary = mission.summary()
-    clearance = summary["min_clearance_m"]
+    clearance = mission.min_clearance_m
     shown = "n/a" if clearance is None else f"{clearance:.2f} m"
+    collided = clearance is not None and clearance < 0.0
     axes.set_title(f"{scenario.name}: hurdle avoidance ({scenario.avoidance.method}), "
-                   f"min clearance {shown}" + (", COLLIDED" if summary["collided"] else ""))
+                   f"min clearance {shown}" + (", COLLIDED" if collided else ""))
     figure.tight_layout()
     return save_figure(figure, path)
 
@@ -263,14 +263,26 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
 MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
 
 
-def mission_figures(mission: Mission, folder: str | os.PathLike[str]) -> list[Path]:
+def mission_figures(mission: Mission, folder: str | os.PathLike[str],
+                    failures: list[str] | None = None) -> list[Path]:
     """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
-    and avoidance.png (Fig. 10) when the scenario has hurdles."""
+    and avoidance.png (Fig. 10) when the scenario has hurdles.
+
+    With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
+    RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
     folder = Path(folder)
     thin = _thinned(mission)
-    paths = [draw(thin, folder / name) for name, draw in MISSION_FIGURES.items()]
-    if mission.scenario.hurdles:
-        paths.append(plot_avoidance(mission, folder / "avoidance.png"))
+    draws = [(name, draw, thin) for name, draw in MISSION_FIGURES.items()]
+    if mission.scenario.hurdles:  # drawn from the whole log: the detections are in it
+        draws.append(("avoidance.png", plot_avoidance, mission))
+    paths = []
+    for name, draw, source in draws:
+        try:
+            paths.append(draw(source, folder / name))
+        except Exception as error:  # told, and the other figures are still drawn
+            if failures is None:
+                raise
+            failures.append(f"{name} not drawn: {type(error).__name__}: {error}")
     return paths
 
 

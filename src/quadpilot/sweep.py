@@ -41,7 +41,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 import quadpilot
 from quadpilot._types import Number
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
-from quadpilot.io import atomic_write, write_json
+from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
 from quadpilot.mission import fly
 from quadpilot.plots import sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
@@ -667,11 +667,7 @@ def _existing(path: Path, columns: list[str], total: int) -> set[int]:
 
 def _prepare_folder(folder: Path) -> None:
     """Make the output folder, or say in one line why it cannot be made."""
-    for place in (folder, *folder.parents):
-        if place.exists() and not place.is_dir():
-            what = "the output folder" if place == folder else f"{place} (in --out {folder})"
-            raise InputError(f"{folder}: cannot be the output folder: {what} exists and is not "
-                             "a folder")
+    refuse_path_under_a_file(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -799,8 +795,8 @@ def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[dict[str, st
 
 def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
     total = len(rows)
-    success = [row for row in rows if row["status"] == "completed"
-               and row["reached_all_waypoints"] == "True" and row["collided"] != "True"]
+    # "completed" means every waypoint reached, clear of the hurdles and on track
+    success = [row for row in rows if row["status"] == "completed"]
     statuses: dict[str, int] = {}
     for row in rows:
         statuses[row["status"]] = statuses.get(row["status"], 0) + 1
@@ -817,10 +813,10 @@ def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
             q = np.percentile(values, [0, 5, 50, 95, 100])
             lines.append(f"| {column} | " + " | ".join(f"{v:.4g}" for v in q) + " |")
     lines.append("")
-    failures = [row for row in rows if row not in success][:20]
+    failures = [row for row in rows if row["status"] != "completed"][:20]
     if failures:
         lines += ["Runs that did not succeed (up to 20):", ""]
-        lines += [f"- run {row['run']}: {row['status']}: {row['error'] or 'collided'}"
+        lines += [f"- run {row['run']}: {row['status']}: {row['error'] or 'no reason recorded'}"
                   for row in failures]
         lines.append("")
     for name in sweep_figures(rows, folder):

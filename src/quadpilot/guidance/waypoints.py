@@ -51,7 +51,10 @@ class Detection:
 
 
 class Avoider(Protocol):
-    """How a follower deals with hurdles."""
+    """How a follower deals with hurdles.  With ``watches_until_reached`` the follower calls
+    :meth:`monitor` until the vehicle is at its leg's end, not only while the set-point moves."""
+
+    watches_until_reached: ClassVar[bool]
 
     def plan(self, start: Point3, target: Point3, now: float) -> list[Point3] | None:
         """The points to fly through from ``start`` (at rest) to ``target``, ending with it;
@@ -186,6 +189,7 @@ class GeometricAvoider:
     def reached(self, waypoint: int) -> None:
         self.stalls = 0
         self._way_left = math.inf
+        self._fire_below = None  # a new leg is watched at the band again
 
 
 @dataclass
@@ -198,6 +202,8 @@ class PaperAvoider:
     waypoint is reached), the vertex closest to the next waypoint is pushed outward by the
     clearance and inserted as a waypoint; the vehicle stops, flies to it, then to the waypoint.
     """
+
+    watches_until_reached: ClassVar[bool] = False
 
     scenario: Scenario
     detections: list[Detection] = field(default_factory=list)
@@ -317,7 +323,7 @@ class WaypointFollower:
         # an avoider watches while the set-point moves; the geometric one also while the vehicle
         # has not come to its leg's end (a push may hold it off the end, in the clearance band)
         watching = not arrived or (
-            getattr(self.avoider, "watches_until_reached", False)
+            self.avoider is not None and self.avoider.watches_until_reached
             and math.dist(position, self._leg_end) > self.guidance.acceptance_radius)
         if self.avoider is not None and self._stopping is None and watching:
             points = self.avoider.monitor(now, position, previous, self._leg_end, self.target)
