@@ -447,17 +447,18 @@ def sweep(
     counts = SweepProgress(total=0)
     with _bad_input_is_one_line(str(sweep_file)), Progress(
         TextColumn("[bold]sweep"), BarColumn(),
-        TextColumn("{task.completed}/{task.total} runs, {task.fields[failed]} failed, "
+        TextColumn("{task.completed}/{task.fields[planned]} runs, {task.fields[failed]} failed, "
                    "{task.fields[rate]:.2f} runs/s"),
         TimeElapsedColumn(), console=console, transient=True,
         disable=not console.is_terminal,
     ) as bar:
-        task = bar.add_task("sweep", total=None, failed=0, rate=0.0)
+        task = bar.add_task("sweep", total=None, planned="?", failed=0, rate=0.0)
 
         def report(state: SweepProgress) -> None:
             counts.total, counts.done, counts.failed = state.total, state.done, state.failed
             counts.resumed = state.resumed
-            bar.update(task, total=state.total, completed=state.done, failed=state.failed,
+            bar.update(task, total=state.total, planned=state.total, completed=state.done,
+                       failed=state.failed,
                        rate=sweep_rate(started, state))
 
         try:
