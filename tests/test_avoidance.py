@@ -573,15 +573,26 @@ def test_a_push_that_keeps_winning_ends_no_route_with_the_reason() -> None:
     assert flight.time < 60.0  # then it hovers final_hover and is done
 
 
-def test_the_monitor_fires_once_per_entry_into_the_band() -> None:
-    scenario = qp.load_scenario(SUITE[0])  # block [8, 12] × [−2, 2], clearance 1
+BESIDE_THE_BLOCK_TARGET = (20.0, 0.0, 10.0)
+
+
+def _watch_beside_the_block() -> tuple[GeometricAvoider, Callable[[float], object]]:
+    """An avoider flying a leg along the south side of suite case 1's block ([8, 12] × [−2, 2],
+    clearance 1), and its monitor for the vehicle at x = 8 m, y = the argument."""
+    scenario = qp.load_scenario(SUITE[0])
     avoider = GeometricAvoider(HurdleMap(scenario), 5.0)
-    target = (20.0, 0.0, 10.0)
     leg_end = (12.0, -3.0, 10.0)
 
     def at(y: float) -> object:
-        return avoider.monitor(0.0, (8.0, y, 10.0), (7.9, y, 10.0), leg_end, target)
+        return avoider.monitor(0.0, (8.0, y, 10.0), (7.9, y, 10.0), leg_end,
+                               BESIDE_THE_BLOCK_TARGET)
 
+    return avoider, at
+
+
+def test_the_monitor_fires_once_per_entry_into_the_band() -> None:
+    avoider, at = _watch_beside_the_block()
+    target = BESIDE_THE_BLOCK_TARGET
     assert at(-3.0) is None  # on the route: 1 m clear
     assert at(-2.8) is None  # within the clearance, outside the band (0.75 m)
     assert at(-2.7) == [target]  # into the band: stop and plan again
@@ -617,14 +628,8 @@ def test_a_new_leg_is_watched_at_the_band_again() -> None:
     """A replan lowers the firing threshold for the push that caused it; the next leg, after a
     waypoint, must be watched at the band again, even if the vehicle never got back beyond the
     full clearance (a route that follows the grown outline stays just inside it)."""
-    scenario = qp.load_scenario(SUITE[0])  # block [8, 12] × [−2, 2], clearance 1
-    avoider = GeometricAvoider(HurdleMap(scenario), 5.0)
-    target = (20.0, 0.0, 10.0)
-    leg_end = (12.0, -3.0, 10.0)
-
-    def at(y: float) -> object:
-        return avoider.monitor(0.0, (8.0, y, 10.0), (7.9, y, 10.0), leg_end, target)
-
+    avoider, at = _watch_beside_the_block()
+    target = BESIDE_THE_BLOCK_TARGET
     assert at(-2.4) == [target]  # pushed 0.4 m from the block: fires, threshold now 0.15 m
     assert at(-2.7) is None and at(-2.95) is None  # still inside the clearance
     avoider.reached(0)
