@@ -6,8 +6,10 @@ the measured state (velocity or body rate), never on the error, so a set-point j
 derivative kick.  Then the mixer (:mod:`quadpilot.core.mixer`) inverts eqs. 11–13 and
 saturates with a fixed priority.
 
-A gain vector whose ``LAW`` entry is ``LAW_GEOMETRIC`` is flown by the geometric tracking law of
-:mod:`quadpilot.core.geometric` instead, through the same mixer.
+A gain vector whose ``LAW`` entry is another law's is flown by that law instead, through the
+same mixer: the geometric tracking law (:mod:`quadpilot.core.geometric`), the flight stacks' PID
+cascade (:mod:`quadpilot.core.pid`) or incremental nonlinear dynamic inversion
+(:mod:`quadpilot.core.indi`).
 """
 
 import math
@@ -18,8 +20,10 @@ from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core._jit import jit, jit_inline
 from quadpilot.core.dynamics import attitude_trigonometry, density_ratio, ned_velocity
-from quadpilot.core.geometric import geometric_law
+from quadpilot.core.geometric import NO_DISTURBANCE, geometric_law
+from quadpilot.core.indi import indi_law
 from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
+from quadpilot.core.pid import pid_law
 
 # Set-point layouts, one row of SETPOINT_SIZE numbers per step.
 POSITION_MODE = 0  # [x, y, z (NED), yaw, velocity (3), acceleration (3), jerk (3)], NED:
@@ -175,17 +179,36 @@ def control(
     its last update) was limited to what the rotors can give.  With ``gains[IDEAL]`` there are
     no rotors and no limits, and nothing saturates.
 
-    ``gains[LAW]`` chooses the law: the cascade below, or the geometric law of
-    :mod:`quadpilot.core.geometric` (which keeps no memory and runs every step)."""
+    ``gains[LAW]`` chooses the law: the cascade below, the geometric law of
+    :mod:`quadpilot.core.geometric` (which keeps no memory), or the PID or INDI law, which keep
+    their integrals and filters in ``memory`` and are told there whether their last output
+    could be given.  All but the cascade run whole every step."""
     ratio = density_ratio(params, state[2])
     thrust_coefficient = params[P.THRUST_COEFFICIENT] * ratio
     arm = params[P.ARM_LENGTH]
     drag = params[P.DRAG_COEFFICIENT] * ratio
     if gains[G.LAW] != G.LAW_CASCADE:  # the cascade pays this one branch
-        thrust, u2, u3, u4, thrust_limited = geometric_law(
-            state, setpoint, mode == ATTITUDE_MODE, params, gains, thrust_coefficient, references)
-        return actuate(thrust, u2, u3, u4, thrust_limited, params, gains, thrust_coefficient, arm,
-                       drag, inputs, rotor_command)
+        attitude_mode = mode == ATTITUDE_MODE
+        if gains[G.LAW] == G.LAW_GEOMETRIC:
+            thrust, u2, u3, u4, thrust_limited = geometric_law(
+                state, setpoint, attitude_mode, params, gains, thrust_coefficient, references,
+                NO_DISTURBANCE, NO_DISTURBANCE)
+            return actuate(thrust, u2, u3, u4, thrust_limited, params, gains, thrust_coefficient,
+                           arm, drag, inputs, rotor_command)
+        if gains[G.LAW] == G.LAW_PID:
+            thrust, u2, u3, u4, thrust_limited = pid_law(
+                state, setpoint, attitude_mode, params, gains, thrust_coefficient, memory,
+                references)
+        else:
+            thrust, u2, u3, u4, thrust_limited = indi_law(
+                state, setpoint, attitude_mode, params, gains, thrust_coefficient, arm, drag,
+                memory, references)
+        saturated = actuate(thrust, u2, u3, u4, thrust_limited, params, gains,
+                            thrust_coefficient, arm, drag, inputs, rotor_command)
+        memory[G.MEMORY_SATURATED] = 1.0 if saturated else 0.0
+        for k in range(4):
+            memory[G.MEMORY_INPUTS + k] = inputs[k]
+        return saturated
     if mode == ATTITUDE_MODE:
         references[0] = math.nan
         references[1] = math.nan

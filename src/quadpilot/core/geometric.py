@@ -81,6 +81,9 @@ from quadpilot.core.dynamics import attitude_matrix, euler_rotation
 
 Rotation = tuple[float, float, float, float, float, float, float, float, float]
 """A rotation matrix, row-major, ``(r00, r01, r02, r10, r11, r12, r20, r21, r22)``."""
+Vector = tuple[float, float, float]
+"""Three components: NED, or body x, y, z."""
+NO_DISTURBANCE: Vector = (0.0, 0.0, 0.0)
 
 _AXIS_FROM_SKEW = 1e-9  # below this |skew part| (θ = π to rounding) the axis is read otherwise
 
@@ -172,15 +175,32 @@ RATE_FEED_FORWARD_SHARE = 0.25
 
 
 @jit
+def limit_tilt(force_north: float, force_east: float, force_down: float, max_tilt: float
+               ) -> tuple[float, float, bool]:
+    """The horizontal part of a desired force (NED) limited so that its upward direction stays
+    within ``max_tilt`` of vertical, and zero when it does not point up at all; with whether the
+    limit acted."""
+    up = -force_down
+    horizontal = math.sqrt(force_north * force_north + force_east * force_east)
+    allowed = up * math.tan(max_tilt) if up > 0.0 else 0.0
+    if horizontal > allowed:
+        scale = allowed / horizontal
+        return force_north * scale, force_east * scale, True
+    return force_north, force_east, False
+
+
+@jit
 def desired_force(
     state: np.ndarray, setpoint: np.ndarray, rotation: Rotation, params: np.ndarray,
-    gains: np.ndarray,
+    gains: np.ndarray, disturbance: Vector,
 ) -> tuple[float, float, float, float, float, float, bool]:
-    """Lee's ``A = m (−kx e_x − kv e_v − g e3 + a_d)`` (N, NED), its horizontal part limited so
-    that −A stays within ``max_tilt`` of straight up, and zero horizontally when A does not point
+    """Lee's ``A = m (−kx e_x − kv e_v − g e3 + a_d − d)`` (N, NED), its horizontal part limited
+    so that −A stays within ``max_tilt`` of vertical, and zero horizontally when A does not point
     up at all; with the velocity error e_v (m/s, NED) and whether A is Lee's own (neither
     limit acted, and A points up with at least :data:`RATE_FEED_FORWARD_SHARE` of the weight:
-    the condition for feeding its rate forward)."""
+    the condition for feeding its rate forward).  ``disturbance`` d is the acceleration (m/s²,
+    NED) that acts besides gravity and the thrust: zero for Lee's law, the INDI law's estimate
+    (:mod:`quadpilot.core.indi`)."""
     u = state[S.U]
     v = state[S.V]
     w = state[S.W]
@@ -190,22 +210,20 @@ def desired_force(
     mass = params[P.MASS]
     kx = gains[G.GEOMETRIC_KX]
     kv = gains[G.GEOMETRIC_KV]
-    force_north = mass * (setpoint[7] - kx * (state[S.X] - setpoint[0]) - kv * error_north)
-    force_east = mass * (setpoint[8] - kx * (state[S.Y] - setpoint[1]) - kv * error_east)
+    force_north = mass * (setpoint[7] - kx * (state[S.X] - setpoint[0]) - kv * error_north
+                          - disturbance[0])
+    force_east = mass * (setpoint[8] - kx * (state[S.Y] - setpoint[1]) - kv * error_east
+                         - disturbance[1])
     force_down = mass * (setpoint[9] - kx * (state[S.Z] - setpoint[2]) - kv * error_down
-                         - params[P.GRAVITY])
+                         - params[P.GRAVITY] - disturbance[2])
     up = -force_down
-    horizontal = math.sqrt(force_north * force_north + force_east * force_east)
-    allowed = up * math.tan(gains[G.MAX_TILT]) if up > 0.0 else 0.0
     # Ω_d is the rate of A's direction, which turns ever faster as A shrinks (as 1/|A|): below a
     # quarter of the weight upward it is not fed forward (nor where a limit on A acts)
     free = up > RATE_FEED_FORWARD_SHARE * mass * params[P.GRAVITY] and up > 0.0
-    if horizontal > allowed:
-        scale = allowed / horizontal
-        force_north *= scale
-        force_east *= scale
-        free = False
-    return force_north, force_east, force_down, error_north, error_east, error_down, free
+    force_north, force_east, limited = limit_tilt(force_north, force_east, force_down,
+                                                  gains[G.MAX_TILT])
+    return (force_north, force_east, force_down, error_north, error_east, error_down,
+            free and not limited)
 
 
 @jit
@@ -213,13 +231,15 @@ def desired_rate(
     setpoint: np.ndarray, rotation: Rotation, desired: Rotation, force_north: float,
     force_east: float, force_down: float, error_north: float, error_east: float,
     error_down: float, thrust: float, params: np.ndarray, gains: np.ndarray,
+    disturbance: Vector,
 ) -> tuple[float, float, float]:
     """The desired attitude's angular velocity Ω_d (rad/s, in R_d's body frame), from
     ``Ω̂_d = R_dᵀ Ṙ_d`` with Ṙ_d the derivative of Lee's construction for the heading held.
 
     ``Ȧ = m (−kx e_v − kv ė_v + j_d)`` with the set-point's jerk j_d and
-    ``ė_v = g e3 − (f/m) R e3 − a_d``: the acceleration the model gives with the thrust f asked
-    for now (drag and wind left out).  Then, with u = −A, b3d = u/|u|,
+    ``ė_v = g e3 − (f/m) R e3 + d − a_d``: the acceleration the model gives with the thrust f
+    asked for now and the ``disturbance`` d of :func:`desired_force` (for Lee's law zero: drag
+    and wind left out); d is taken as constant.  Then, with u = −A, b3d = u/|u|,
     ``ḃ3d = (u̇ − b3d (b3d·u̇))/|u|``; with C = b3d × b1d, ``Ċ = ḃ3d × b1d`` and
     ``ḃ2d = (Ċ − b2d (b2d·Ċ))/|C|``; ``ḃ1d = ḃ2d × b3d + b2d × ḃ3d``; and
     ``Ω_d = (b3d·ḃ2d, b1d·ḃ3d, b2d·ḃ1d)``."""
@@ -228,9 +248,9 @@ def desired_rate(
     kv = gains[G.GEOMETRIC_KV]
     share = thrust / mass
     # ė_v = g e3 − (f/m) R e3 − a_d
-    rate_north = -share * rotation[2] - setpoint[7]
-    rate_east = -share * rotation[5] - setpoint[8]
-    rate_down = params[P.GRAVITY] - share * rotation[8] - setpoint[9]
+    rate_north = -share * rotation[2] + disturbance[0] - setpoint[7]
+    rate_east = -share * rotation[5] + disturbance[1] - setpoint[8]
+    rate_down = params[P.GRAVITY] - share * rotation[8] + disturbance[2] - setpoint[9]
     # u̇ = −Ȧ
     du_north = -mass * (setpoint[10] - kx * error_north - kv * rate_north)
     du_east = -mass * (setpoint[11] - kx * error_east - kv * rate_east)
@@ -306,9 +326,16 @@ def desired_rotation(force_north: float, force_east: float, force_down: float, y
 def geometric_law(
     state: np.ndarray, setpoint: np.ndarray, attitude_mode: bool, params: np.ndarray,
     gains: np.ndarray, thrust_coefficient: float, references: np.ndarray,
+    force_disturbance: Vector, torque_disturbance: Vector,
 ) -> tuple[float, float, float, float, bool]:
     """The law for one step: ``(u1, u2, u3, u4, thrust_limited)``, with the references for the
     log (x, y, z of the set-point or NaN in attitude mode, then the Euler angles of R_d).
+
+    ``force_disturbance`` (m/s², NED) and ``torque_disturbance`` (N·m, body) are what acts on
+    the vehicle besides gravity, the thrust, the rotors' torque and the gyroscopic term: the
+    force is added to the model in :func:`desired_force` and :func:`desired_rate` and the torque
+    taken off the moment asked for.  Lee's law is flown with :data:`NO_DISTURBANCE` for both;
+    the INDI law (:mod:`quadpilot.core.indi`) gives its estimates.
 
     ``thrust_limited``: in position mode, f was outside what the rotors can give at the current
     air density (``thrust_coefficient`` is b there), ``[4b Ω_min², 4b Ω_max²]``; never with
@@ -332,7 +359,7 @@ def geometric_law(
         references[1] = setpoint[1]
         references[2] = setpoint[2]
         (force_north, force_east, force_down, error_north, error_east, error_down,
-         free) = desired_force(state, setpoint, rotation, params, gains)
+         free) = desired_force(state, setpoint, rotation, params, gains, force_disturbance)
         desired = desired_rotation(force_north, force_east, force_down, setpoint[3])
         # f = −A · R e3 (R e3 is the third column of R)
         thrust = -(force_north * rotation[2] + force_east * rotation[5]
@@ -345,11 +372,12 @@ def geometric_law(
         if free:  # A is Lee's own: its rate is known
             rate_x, rate_y, rate_z = desired_rate(
                 setpoint, rotation, desired, force_north, force_east, force_down, error_north,
-                error_east, error_down, thrust, params, gains)
+                error_east, error_down, thrust, params, gains, force_disturbance)
     roll_ref, pitch_ref, yaw_ref = rotation_euler_angles(desired)
     references[3] = roll_ref
     references[4] = pitch_ref
     references[5] = yaw_ref
     u2, u3, u4 = attitude_torques(state, desired, rotation, rate_x, rate_y, rate_z, params,
                                   gains)
-    return thrust, u2, u3, u4, limited
+    return (thrust, u2 - torque_disturbance[0], u3 - torque_disturbance[1],
+            u4 - torque_disturbance[2], limited)
