@@ -239,7 +239,7 @@ def test_simulation_runs_in_blocks_like_one_flight() -> None:
 def test_controller_validation_and_overrides() -> None:
     tuned = qp.Controller.preset("paper", {"position": {"kp": 0.7}})
     assert tuned.position.kp == 0.7 and tuned.position.kd == 1.238
-    assert qp.Controller.presets() == ["geometric", "paper"]
+    assert qp.Controller.presets() == ["geometric", "paper", "pid", "robust"]
     with pytest.raises(ValidationError, match="greater than or equal to 0"):
         qp.Controller.preset("paper", {"attitude": {"roll": {"kp": -1.0}}})
     with pytest.raises(ValidationError, match="Extra inputs"):

@@ -16,7 +16,13 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
     from quadpilot.aerodynamics import Aerodynamics
-    from quadpilot.control import ControlLaw, Controller, GeometricController
+    from quadpilot.control import (
+        ControlLaw,
+        Controller,
+        GeometricController,
+        PIDController,
+        RobustController,
+    )
     from quadpilot.environment import Environment
     from quadpilot.errors import InputError, QuadpilotError
     from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
@@ -44,6 +50,8 @@ _HOMES = {
     "GeometricController": "control",
     "Gust": "wind",
     "Mission": "mission",
+    "PIDController": "control",
+    "RobustController": "control",
     "fly": "mission",
     "Scenario": "scenario",
     "load_scenario": "scenario",
@@ -68,7 +76,9 @@ __all__ = [
     "Gust",
     "InputError",
     "Mission",
+    "PIDController",
     "QuadpilotError",
+    "RobustController",
     "Scenario",
     "Simulation",
     "Turbulence",

@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from quadpilot import __version__
+from quadpilot.control import Controller
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError, describe_validation_error, problem_words
 from quadpilot.experiments import (
@@ -577,6 +578,13 @@ def sweep(
     runs = "run" if counts.new == 1 else "runs"
     console.print(f"wrote {results} ({counts.new} new {runs}, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
+
+
+@app.command(help="List the built-in controllers (scenario: controller: {preset: NAME}).")
+def controllers() -> None:
+    """The ``controllers`` command: one line a preset."""
+    for name, description in Controller.describe_presets():
+        console.print(f"[bold]{name}[/bold]: {description}", highlight=False)
 
 
 @app.command(help="List the built-in scenarios.")

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Annotated, Any, Literal, overload
+from typing import Annotated, Any, ClassVar, Literal, Self, cast, overload
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -128,27 +128,42 @@ class Controller(_Strict):
 
     @overload
     @classmethod
+    def preset(cls, name: Literal["pid"],
+               overrides: Mapping[str, Any] | None = None) -> PIDController: ...
+
+    @overload
+    @classmethod
+    def preset(cls, name: Literal["robust"],
+               overrides: Mapping[str, Any] | None = None) -> RobustController: ...
+
+    @overload
+    @classmethod
     def preset(cls, name: str, overrides: Mapping[str, Any] | None = None) -> ControlLaw: ...
 
     @classmethod
     def preset(cls, name: str = "paper", overrides: Mapping[str, Any] | None = None
                ) -> ControlLaw:
-        """A named controller from :data:`PRESETS` (a cascade) or :data:`GEOMETRIC_PRESETS` (a
-        :class:`GeometricController`), with ``overrides`` merged in field by field
-        (``{"position": {"kp": 0.7}}`` changes that gain alone)."""
-        if name in GEOMETRIC_PRESETS:
-            return GeometricController.preset(name, overrides)
-        try:
-            fields = PRESETS[name]
-        except KeyError:
+        """A named controller of any law (:func:`presets`: a cascade, a geometric, a PID or a
+        robust one), with ``overrides`` merged in field by field (``{"position": {"kp": 0.7}}``
+        changes that gain alone)."""
+        law = _LAW_OF_PRESET.get(name)
+        if law is None:
             raise ValueError(f"unknown controller preset {name!r} "
-                             f"(known: {', '.join(Controller.presets())})") from None
-        return cls.model_validate(_merged(fields, overrides or {}))
+                             f"(known: {', '.join(Controller.presets())})")
+        if law is not cls and law is not Controller:
+            return cast(ControlLaw, law.preset(name, overrides))
+        return cls.model_validate(_merged(PRESETS[name], overrides or {}))
 
     @staticmethod
     def presets() -> list[str]:
-        """The names of the built-in controllers, cascades and geometric ones."""
-        return sorted([*PRESETS, *GEOMETRIC_PRESETS])
+        """The names of the built-in controllers of every law."""
+        return sorted(_LAW_OF_PRESET)
+
+    @staticmethod
+    def describe_presets() -> list[tuple[str, str]]:
+        """Every built-in controller's name with one line on what it is, in the order a user
+        would try them (``quadpilot controllers``)."""
+        return [(name, PRESET_SUMMARIES[name]) for name in PRESET_SUMMARIES]
 
     @classmethod
     def for_vehicle(cls, vehicle: Vehicle, overrides: Mapping[str, Any] | None = None
@@ -219,6 +234,33 @@ class Controller(_Strict):
         return gains
 
 
+class _PerUnitLaw(_Strict):
+    """What the laws whose gains are per unit mass and inertia share: their presets, and one
+    update every step."""
+
+    PRESETS: ClassVar[dict[str, dict[str, Any]]]
+
+    @classmethod
+    def preset(cls, name: str, overrides: Mapping[str, Any] | None = None) -> Self:
+        """A named controller of this law from its ``PRESETS``, with ``overrides`` merged in
+        field by field."""
+        try:
+            fields = cls.PRESETS[name]
+        except KeyError:
+            raise ValueError(f"unknown controller preset {name!r} for {cls.__name__} "
+                             f"(known: {', '.join(sorted(cls.PRESETS))})") from None
+        return cls.model_validate(_merged(fields, overrides or {}))
+
+    @classmethod
+    def presets(cls) -> list[str]:
+        """The names of this law's built-in controllers."""
+        return sorted(cls.PRESETS)
+
+    def outer_loop_every(self, dt: float) -> int:
+        """The law has no separate outer loop: it runs whole every step (1)."""
+        return 1
+
+
 class GeometricPositionGains(_Strict):
     """Position loop of the geometric law: desired acceleration per m of position error (kx, 1/s²)
     and per m/s of velocity error (kv, 1/s), i.e. Lee's k_x and k_v over the mass; the desired
@@ -240,7 +282,7 @@ class GeometricAttitudeGains(_Strict):
     komega: Positive = Field(description="angular acceleration per rad/s of rate error, 1/s")
 
 
-class GeometricController(_Strict):
+class GeometricController(_PerUnitLaw):
     """Gains of the geometric tracking controller on SE(3) (Lee, Leok & McClamroch 2010), flown by
     :mod:`quadpilot.core.geometric`: it reads the attitude from the quaternion and recovers from
     any attitude, upside down included.
@@ -275,26 +317,10 @@ class GeometricController(_Strict):
     should.
     """
 
+    PRESETS: ClassVar[dict[str, dict[str, Any]]]
+
     position: GeometricPositionGains
     attitude: GeometricAttitudeGains
-
-    @classmethod
-    def preset(cls, name: str = "geometric", overrides: Mapping[str, Any] | None = None
-               ) -> GeometricController:
-        """A named geometric controller from :data:`GEOMETRIC_PRESETS`, with ``overrides``
-        merged in field by field (``{"attitude": {"kr": 150}}`` changes that gain alone)."""
-        try:
-            fields = GEOMETRIC_PRESETS[name]
-        except KeyError:
-            known = ", ".join(sorted(GEOMETRIC_PRESETS))
-            raise ValueError(f"unknown geometric controller preset {name!r} "
-                             f"(known: {known})") from None
-        return cls.model_validate(_merged(fields, overrides or {}))
-
-    @staticmethod
-    def presets() -> list[str]:
-        """The names of the built-in geometric controllers."""
-        return sorted(GEOMETRIC_PRESETS)
 
     def saturation_angle(self, vehicle: Vehicle) -> tuple[float, float, float]:
         """For an attitude error about body x, y and z alone, the angle (rad) from which the
@@ -302,52 +328,255 @@ class GeometricController(_Strict):
         about hover (sea level, standard gravity); infinite when it never does.
 
         The preset on ``luukkonen2011``: never about x and y, 11.5° about z."""
-        roll_pitch, yaw = _torque_authority(vehicle)
-        angles = []
-        for inertia, limit in zip(vehicle.inertia, (roll_pitch, roll_pitch, yaw), strict=True):
-            peak = self.attitude.kr * inertia  # N·m, at an error of 90°
-            angles.append(math.asin(limit / peak) if limit < peak else math.inf)
-        return angles[0], angles[1], angles[2]
+        return _unit_gain_saturation(vehicle, (self.attitude.kr,) * 3)
 
     def misfit(self, vehicle: Vehicle) -> str | None:
         """Why this controller cannot fly ``vehicle``, or None: as for the cascade
         (:meth:`Controller.misfit`), the rotors must give the torque the proportional term asks
         for an attitude error of :data:`SMALLEST_SATURATION_ANGLE` about every axis, and
         :func:`vertical_headroom` must accept the vehicle at the tilt limit."""
-        angles = self.saturation_angle(vehicle)
-        worst = _misfit_of(vehicle, self.position.max_tilt, angles)
-        if not isinstance(worst, int):
-            return worst
-        axis = "xyz"[worst]
-        available = _torque_authority(vehicle)[0 if worst < 2 else 1]
-        need = self.attitude.kr * vehicle.inertia[worst] * math.sin(SMALLEST_SATURATION_ANGLE)
-        return (f"the attitude gain kr = {self.attitude.kr:g} /s² asks for more torque about body "
-                f"{axis} than the vehicle's rotors can give about hover ({available:.3g} N·m) "
-                f"for an error of {math.degrees(angles[worst]):.2g}°: it would saturate nearly "
-                f"every step (a {math.degrees(SMALLEST_SATURATION_ANGLE):g}° error asks for "
-                f"{need:.3g} N·m)")
-
-    def outer_loop_every(self, dt: float) -> int:
-        """The geometric law has no separate outer loop: it runs whole every step (1)."""
-        return 1
+        return _unit_gain_misfit(vehicle, self.position.max_tilt, (self.attitude.kr,) * 3,
+                                 f"the attitude gain kr = {self.attitude.kr:g} /s²")
 
     def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
         """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
-        ``LAW`` = geometric; the cascade's entries stay zero."""
-        gains = np.zeros(G.SIZE)
-        gains[G.LAW] = G.LAW_GEOMETRIC
+        ``LAW`` = geometric; the other laws' entries stay zero."""
+        gains = _unit_gain_vector(G.LAW_GEOMETRIC, self.position.max_tilt, dt, ideal)
         gains[G.GEOMETRIC_KX] = self.position.kx
         gains[G.GEOMETRIC_KV] = self.position.kv
-        gains[G.MAX_TILT] = self.position.max_tilt
         gains[G.GEOMETRIC_KR] = self.attitude.kr
         gains[G.GEOMETRIC_KOMEGA] = self.attitude.komega
-        gains[G.OUTER_EVERY] = self.outer_loop_every(dt)
-        gains[G.IDEAL] = 1.0 if ideal else 0.0
         return gains
 
 
-ControlLaw = Controller | GeometricController
-"""Either controller: what a scenario's ``controller:`` builds and every flight accepts."""
+class PIDGains(_Strict):
+    """One PID term of the flight stacks: ``kp·error + ki·∫error − kd·(measured derivative)``,
+    the derivative on the measurement, never on the error."""
+
+    kp: Positive = Field(description="per unit of error")
+    ki: NonNegative = Field(default=0.0, description="per unit of integrated error, /s")
+    kd: NonNegative = Field(default=0.0, description="per unit of the measurement's rate, s")
+
+
+class PIDPositionGains(_Strict):
+    """Position P of the PID law: the velocity asked for per m of position error (1/s); the
+    desired thrust direction is kept within ``max_tilt`` of vertical."""
+
+    horizontal: Positive = Field(description="horizontal velocity per m of error, 1/s")
+    vertical: Positive = Field(description="climb rate per m of altitude error, 1/s")
+    max_tilt: Annotated[Number, Field(gt=0.0, le=math.radians(80.0))] = Field(
+        default=math.radians(30.0),
+        description="limit on the angle between the desired thrust and vertical, rad")
+
+
+class PIDVelocityGains(_Strict):
+    """Velocity PID of the PID law, per unit mass: acceleration (m/s²) per m/s of velocity error
+    (kp, 1/s), per m of its integral (ki, 1/s²) and per m/s² of measured acceleration (kd)."""
+
+    horizontal: PIDGains
+    vertical: PIDGains
+    integral_limit: Positive = Field(
+        description="the most the integral may add on each axis, m/s²")
+
+
+class PIDAttitudeGains(_Strict):
+    """Attitude P of the PID law: the body rate asked for (rad/s) per unit of attitude error."""
+
+    roll_pitch: Positive = Field(description="roll and pitch rate per unit of error, 1/s")
+    yaw: Positive = Field(description="yaw rate per unit of error, 1/s")
+
+
+class PIDRateGains(_Strict):
+    """Body-rate PID of the PID law, per unit inertia: angular acceleration (rad/s²) per rad/s
+    of rate error (kp, 1/s), per rad of its integral (ki, 1/s²) and per rad/s² of measured
+    angular acceleration (kd); the torque is J times it."""
+
+    roll_pitch: PIDGains
+    yaw: PIDGains
+    integral_limit: Positive = Field(
+        description="the most the integral may add on each axis, rad/s²")
+
+
+class PIDController(_PerUnitLaw):
+    """Gains of the PID cascade that the flight stacks fly (PX4, ArduPilot), compiled in
+    :mod:`quadpilot.core.pid`: position P → velocity PID → acceleration and thrust with tilt
+    compensation → attitude P → body-rate PID, with the set-point's velocity and acceleration
+    fed forward and both integrals protected against wind-up (none while saturated or on the
+    ground, and each clamped).
+
+    Its gains are per unit mass and inertia, so the one preset gives every vehicle the same
+    bandwidth.  The preset ``pid``, and why (linearised about hover):
+
+    * attitude and rate: each roll and pitch axis is ``s² + kp_rate s + kp_rate kp_att``; with
+      ``kp_rate = 40 /s`` and ``kp_att = 8 /s`` its poles are −11 and −29 rad/s, no overshoot,
+      as fast as the geometric law's double pole at −10.  The rate integral (ki = 20 /s²) only
+      trims what the model leaves out; it adds a slow zero and pole near −0.5 rad/s.  Yaw:
+      ``kp_rate = 10``, ``kp_att = 3``, poles −5 and −5 (+ the integral's), gentle, since the
+      rotors of ``luukkonen2011`` give only 20 rad/s² about z.
+    * velocity and position, per axis ``s³ + kv s² + (kv kp + ki) s + ki kp`` (the position P
+      in front of the velocity PI): kp = 1.5 /s, kv = 5 /s, ki = 4 /s² put its poles at −0.71
+      and −2.15 ± 1.95j rad/s, five times slower than the attitude so that the attitude follows
+      the thrust direction asked for.  The slow real pole is the integral's: in a steady wind
+      the offset it takes out falls by e every 1.4 s.  The same numbers serve the vertical axis.
+    * ``integral_limit``: 5 m/s² (about half of g) and 50 rad/s².
+    * ``max_tilt`` 45°, PX4's default (``MPC_TILTMAX_AIR``): in a 5 m/s wind with moderate
+      turbulence the drag of the strong spells needs more than the 30° of ``paper`` and
+      ``geometric`` (with 30° every law is blown off the paper's square in 4 or 5 of 5 seeds).
+    * no derivative terms (kd = 0): the feed-forward and the attitude loop's own damping are
+      enough here; they are there, on the filtered measurement (``derivative_cutoff``), for a
+      vehicle that needs them.
+    """
+
+    PRESETS: ClassVar[dict[str, dict[str, Any]]]
+
+    position: PIDPositionGains
+    velocity: PIDVelocityGains
+    attitude: PIDAttitudeGains
+    rate: PIDRateGains
+    derivative_cutoff: NonNegative = Field(
+        default=50.0, description="Hz, first-order low-pass on the measured derivatives; 0: none")
+
+    def saturation_angle(self, vehicle: Vehicle) -> tuple[float, float, float]:
+        """For an attitude error about body x, y and z alone, from rest, the angle (rad) from
+        which the proportional path ``J·kp_rate·kp_att·sin θ`` asks for all the torque the
+        rotors can give about hover; infinite when it never does."""
+        return _unit_gain_saturation(vehicle, self._attitude_stiffness())
+
+    def _attitude_stiffness(self) -> tuple[float, float, float]:
+        roll_pitch = self.rate.roll_pitch.kp * self.attitude.roll_pitch
+        return roll_pitch, roll_pitch, self.rate.yaw.kp * self.attitude.yaw
+
+    def misfit(self, vehicle: Vehicle) -> str | None:
+        """Why this controller cannot fly ``vehicle``, or None (as for the geometric law)."""
+        stiffness = self._attitude_stiffness()
+        return _unit_gain_misfit(vehicle, self.position.max_tilt, stiffness,
+                                 f"the attitude and rate gains (kp_att·kp_rate = "
+                                 f"{min(stiffness):g}..{max(stiffness):g} /s²)")
+
+    def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
+        """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
+        ``LAW`` = PID."""
+        gains = _unit_gain_vector(G.LAW_PID, self.position.max_tilt, dt, ideal)
+        gains[G.PID_POSITION_KP] = self.position.horizontal
+        gains[G.PID_POSITION_KP_VERTICAL] = self.position.vertical
+        horizontal, vertical = self.velocity.horizontal, self.velocity.vertical
+        gains[G.PID_VELOCITY_KP] = horizontal.kp
+        gains[G.PID_VELOCITY_KI] = horizontal.ki
+        gains[G.PID_VELOCITY_KD] = horizontal.kd
+        gains[G.PID_VELOCITY_KP_VERTICAL] = vertical.kp
+        gains[G.PID_VELOCITY_KI_VERTICAL] = vertical.ki
+        gains[G.PID_VELOCITY_KD_VERTICAL] = vertical.kd
+        gains[G.PID_VELOCITY_INTEGRAL_LIMIT] = self.velocity.integral_limit
+        gains[G.PID_ATTITUDE_KP] = self.attitude.roll_pitch
+        gains[G.PID_ATTITUDE_KP_YAW] = self.attitude.yaw
+        roll_pitch, yaw = self.rate.roll_pitch, self.rate.yaw
+        gains[G.PID_RATE_KP] = roll_pitch.kp
+        gains[G.PID_RATE_KI] = roll_pitch.ki
+        gains[G.PID_RATE_KD] = roll_pitch.kd
+        gains[G.PID_RATE_KP_YAW] = yaw.kp
+        gains[G.PID_RATE_KI_YAW] = yaw.ki
+        gains[G.PID_RATE_KD_YAW] = yaw.kd
+        gains[G.PID_RATE_INTEGRAL_LIMIT] = self.rate.integral_limit
+        gains[G.PID_DERIVATIVE_CUTOFF] = self.derivative_cutoff
+        return gains
+
+
+class RobustController(_PerUnitLaw):
+    """Gains of the ``robust`` controller: incremental nonlinear dynamic inversion (INDI, Smeur,
+    Chu & de Croon 2016; Tal & Karaman 2021) on the geometric law, compiled in
+    :mod:`quadpilot.core.indi`.  It measures the linear and angular accelerations and the rotor
+    speeds, takes what is neither gravity nor the rotors' thrust and torque for a disturbance,
+    and asks the rotors for that much less: a steady wind leaves no offset, a step of force is
+    rejected at the rate of the measurement filter, with nothing to wind up.
+
+    ``position`` and ``attitude`` are the geometric law's gains (same meaning, per unit mass and
+    inertia); the preset ``robust`` takes the geometric preset's (double poles at −2 and −10
+    rad/s: see :class:`GeometricController`), so that the two differ only by the disturbance
+    measured and by the tilt limit: 50°.  The wind needs it: in a 5 m/s wind with moderate
+    turbulence the strongest spells (over 15 m/s) push harder than the rotors can lean against
+    at 30°, and on ``paper-hurdle`` with the preset's drag, 50 seeds, the smallest clearance was
+    under 0.8 m in 1 of 50 at 45° and in none at 50° (smallest 0.91 m).  The vertical headroom
+    left at 50° on ``luukkonen2011`` is 2.8 m/s² (:func:`vertical_headroom`).
+
+    ``filter_cutoff``: the first-order low-pass on the measured accelerations and on
+    the rotors' thrust and torque (the same on both, so they stay in step).  A constant
+    disturbance is then taken out as ``e^{−t/T}``, T = 1/(2π·cutoff): 20 Hz gives T = 8 ms,
+    forty times faster than the attitude loop, and still a filter for the sensors that the
+    simulator will add.
+    """
+
+    PRESETS: ClassVar[dict[str, dict[str, Any]]]
+
+    position: GeometricPositionGains
+    attitude: GeometricAttitudeGains
+    filter_cutoff: Positive = Field(
+        default=20.0, description="Hz, first-order low-pass on the measured accelerations")
+
+    def saturation_angle(self, vehicle: Vehicle) -> tuple[float, float, float]:
+        """As :meth:`GeometricController.saturation_angle`."""
+        return _unit_gain_saturation(vehicle, (self.attitude.kr,) * 3)
+
+    def misfit(self, vehicle: Vehicle) -> str | None:
+        """Why this controller cannot fly ``vehicle``, or None (as for the geometric law)."""
+        return _unit_gain_misfit(vehicle, self.position.max_tilt, (self.attitude.kr,) * 3,
+                                 f"the attitude gain kr = {self.attitude.kr:g} /s²")
+
+    def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
+        """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
+        ``LAW`` = INDI and the geometric law's entries."""
+        gains = _unit_gain_vector(G.LAW_INDI, self.position.max_tilt, dt, ideal)
+        gains[G.GEOMETRIC_KX] = self.position.kx
+        gains[G.GEOMETRIC_KV] = self.position.kv
+        gains[G.GEOMETRIC_KR] = self.attitude.kr
+        gains[G.GEOMETRIC_KOMEGA] = self.attitude.komega
+        gains[G.INDI_FILTER_CUTOFF] = self.filter_cutoff
+        return gains
+
+
+ControlLaw = Controller | GeometricController | PIDController | RobustController
+"""Any controller: what a scenario's ``controller:`` builds and every flight accepts."""
+
+
+def _unit_gain_vector(law: float, max_tilt: float, dt: float, ideal: bool) -> np.ndarray:
+    """A gain vector for ``law`` with the entries every law shares (the others zero)."""
+    gains = np.zeros(G.SIZE)
+    gains[G.LAW] = law
+    gains[G.MAX_TILT] = max_tilt
+    gains[G.OUTER_EVERY] = 1
+    gains[G.IDEAL] = 1.0 if ideal else 0.0
+    gains[G.TIME_STEP] = dt
+    return gains
+
+
+def _unit_gain_saturation(vehicle: Vehicle, stiffness: tuple[float, float, float]
+                          ) -> tuple[float, float, float]:
+    """For a law whose proportional attitude term asks for ``J·k·sin θ`` about body x, y, z
+    (``stiffness`` k, 1/s², per axis), the error angle (rad) from which that is all the torque
+    the rotors can give about hover; infinite when it never is."""
+    roll_pitch, yaw = _torque_authority(vehicle)
+    angles = []
+    for inertia, limit, k in zip(vehicle.inertia, (roll_pitch, roll_pitch, yaw), stiffness,
+                                 strict=True):
+        peak = k * inertia  # N·m, at an error of 90°
+        angles.append(math.asin(limit / peak) if limit < peak else math.inf)
+    return angles[0], angles[1], angles[2]
+
+
+def _unit_gain_misfit(vehicle: Vehicle, max_tilt: float, stiffness: tuple[float, float, float],
+                      gains: str) -> str | None:
+    """:func:`_misfit_of` for a law with per-unit-inertia attitude ``stiffness`` (1/s² per
+    axis), described as ``gains`` in the message."""
+    angles = _unit_gain_saturation(vehicle, stiffness)
+    worst = _misfit_of(vehicle, max_tilt, angles)
+    if not isinstance(worst, int):
+        return worst
+    axis = "xyz"[worst]
+    available = _torque_authority(vehicle)[0 if worst < 2 else 1]
+    need = stiffness[worst] * vehicle.inertia[worst] * math.sin(SMALLEST_SATURATION_ANGLE)
+    return (f"{gains} asks for more torque about body {axis} than the vehicle's rotors can give "
+            f"about hover ({available:.3g} N·m) for an error of "
+            f"{math.degrees(angles[worst]):.2g}°: it would saturate nearly every step (a "
+            f"{math.degrees(SMALLEST_SATURATION_ANGLE):g}° error asks for {need:.3g} N·m)")
 
 
 def _misfit_of(vehicle: Vehicle, max_tilt: float, angles: tuple[float, float, float]
@@ -489,3 +718,50 @@ GEOMETRIC_PRESETS: dict[str, dict[str, Any]] = {
         "attitude": {"kr": 100.0, "komega": 20.0},
     },
 }
+
+PID_PRESETS: dict[str, dict[str, Any]] = {
+    # the reasons are in PIDController's docstring
+    "pid": {
+        "position": {"horizontal": 1.5, "vertical": 1.5, "max_tilt": math.radians(45.0)},
+        "velocity": {"horizontal": {"kp": 5.0, "ki": 4.0, "kd": 0.0},
+                     "vertical": {"kp": 5.0, "ki": 4.0, "kd": 0.0},
+                     "integral_limit": 5.0},
+        "attitude": {"roll_pitch": 8.0, "yaw": 3.0},
+        "rate": {"roll_pitch": {"kp": 40.0, "ki": 20.0, "kd": 0.0},
+                 "yaw": {"kp": 10.0, "ki": 5.0, "kd": 0.0},
+                 "integral_limit": 50.0},
+        "derivative_cutoff": 50.0,
+    },
+}
+
+ROBUST_PRESETS: dict[str, dict[str, Any]] = {
+    # the geometric preset's gains, a 50° tilt limit and a 20 Hz measurement filter: see
+    # RobustController
+    "robust": {"position": {**GEOMETRIC_PRESETS["geometric"]["position"],
+                            "max_tilt": math.radians(50.0)},
+               "attitude": GEOMETRIC_PRESETS["geometric"]["attitude"],
+               "filter_cutoff": 20.0},
+}
+
+GeometricController.PRESETS = GEOMETRIC_PRESETS
+PIDController.PRESETS = PID_PRESETS
+RobustController.PRESETS = ROBUST_PRESETS
+
+_LAW_OF_PRESET: dict[str, type[Controller] | type[_PerUnitLaw]] = {
+    **dict.fromkeys(PRESETS, Controller),
+    **dict.fromkeys(GEOMETRIC_PRESETS, GeometricController),
+    **dict.fromkeys(PID_PRESETS, PIDController),
+    **dict.fromkeys(ROBUST_PRESETS, RobustController),
+}
+
+PRESET_SUMMARIES: dict[str, str] = {
+    "paper": "the paper's cascade PD (Table 1, pole-placed outer loop); no integral action, "
+             "so a steady wind leaves an offset",
+    "pid": "the flight stacks' cascade (PX4, ArduPilot): position P, velocity PID, attitude P, "
+           "rate PID, integrals protected against wind-up; no offset in a steady wind",
+    "robust": "incremental nonlinear dynamic inversion on the geometric law (Smeur 2016, Tal & "
+              "Karaman 2021): measures the disturbance and cancels it",
+    "geometric": "Lee's geometric tracking law on SE(3) (2010): any attitude, upside down "
+                 "included; no integral action",
+}
+"""One line on each built-in controller, for ``quadpilot controllers``."""

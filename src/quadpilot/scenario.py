@@ -36,7 +36,6 @@ from quadpilot.control import (
     ControlLaw,
     Controller,
     GeometricAttitudeGains,
-    GeometricController,
     GeometricPositionGains,
 )
 from quadpilot.control import PRESETS as CASCADE_PRESETS
@@ -332,7 +331,7 @@ def _build_controller(spec: dict[str, Any], vehicle: Vehicle) -> ControlLaw:
     problem = controller.misfit(vehicle) if preset is not None else None
     if problem is None:
         return controller
-    if isinstance(controller, GeometricController):  # already per unit inertia: no way round
+    if not isinstance(controller, Controller):  # already per unit mass and inertia: no way round
         raise ValueError(problem)
     try:
         Controller.for_vehicle(vehicle)
