@@ -71,7 +71,9 @@ def test_draws_depend_only_on_seed_and_run(tmp_path: Path) -> None:
     two = read_results(run_sweep(path, tmp_path / "two", workers=2))
     assert [int(row["run"]) for row in one] == list(range(6))
     assert comparable(one) == comparable(two)
-    assert len({row["vehicle.mass"] for row in one}) == 6  # every run drew its own
+    assert len({row["vehicle.mass"] for row in one}) == 3  # every replicate drew its own ...
+    for column in ("vehicle.mass", "start", "controller.position.kp"):  # ... in both cells
+        assert [row[column] for row in one[:3]] == [row[column] for row in one[3:]], column
     assert [row["guidance.cruise_speed"] for row in one] == ["1.0"] * 3 + ["1.5"] * 3
     assert all(row["status"] == "completed" and row["collided"] == "False" for row in one)
     folder = tmp_path / "one"
@@ -110,16 +112,17 @@ def test_resuming_runs_only_what_is_missing(tmp_path: Path,
 
 
 def test_impossible_draws_are_recorded_and_do_not_stop_the_sweep(tmp_path: Path) -> None:
-    # a yaw moment above the sum of the other two is no rigid body's: run 1 draws one (seed 3)
+    # a yaw moment above the sum of the other two is no rigid body's: replicate 1 draws one
+    # (seed 3), so runs 1 and 3 (replicate 1 of both grid cells) are invalid
     path = write_sweep(tmp_path, runs=2, extra="  vehicle.inertia: {uniform: {low: [4.856e-3, "
                        "4.856e-3, 0.008], high: [4.856e-3, 4.856e-3, 0.012]}}")
     rows = read_results(run_sweep(path, tmp_path / "out"))
     assert len(rows) == 4
     invalid = [row for row in rows if row["status"] == "invalid"]
-    assert [row["run"] for row in invalid] == ["1"]
-    assert "not a rigid body" in invalid[0]["error"]
+    assert [row["run"] for row in invalid] == ["1", "3"]
+    assert all("not a rigid body" in row["error"] for row in invalid)
     # a first run that draws badly by chance does not stop a sweep whose later runs are valid
-    path = write_sweep(tmp_path, runs=4, extra="  vehicle.inertia: {choice: [[1, 1, 5], "
+    path = write_sweep(tmp_path, runs=8, extra="  vehicle.inertia: {choice: [[1, 1, 5], "
                                                "[4.856e-3, 4.856e-3, 8.801e-3]]}")
     load_sweep(path)  # runs 0-6 draw the impossible body, run 7 the paper's
 
@@ -383,7 +386,7 @@ def test_vary_and_grid_reach_the_wind_and_make_a_missing_one(tmp_path: Path) -> 
         assert wind.turbulence == ("moderate" if index < 2 else "severe")
         assert wind.speed == values["environment.wind.speed"]
         assert wind.from_direction == values["environment.wind.from_direction"]
-        assert wind.seed == run_seed(0, index)
+        assert wind.seed == run_seed(0, index % 2)  # replicate index % runs of its cell
         aerodynamics = plan.build_vehicle().aerodynamics
         preset = qp.Vehicle.preset("luukkonen2011").aerodynamics
         assert aerodynamics is not None and preset is not None

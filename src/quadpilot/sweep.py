@@ -1,11 +1,14 @@
 """Sweeps: many flights of one scenario with fields drawn at random or on a grid.
 
 A sweep file names a base scenario, the number of runs, a seed, and the fields to vary by their
-dotted path in the scenario.  Run i's values depend only on the seed and i (``default_rng([seed,
-i])``), so the results are the same whatever the number or order of workers.  A run whose wind
-sets no ``seed`` flies turbulence of its own, seeded by :func:`quadpilot.wind.run_seed` (the
-sweep's seed and i: child i of ``SeedSequence(seed)``, apart from the stream of the draws),
-recorded in the ``wind_seed`` column so that the run can be flown again alone.  Every finished
+dotted path in the scenario.  Run i flies grid cell i // runs and is replicate k = i % runs of
+it; its values depend only on the seed and k (``default_rng([seed, k])``), so the results are the
+same whatever the number or order of workers, and replicate k of every grid cell flies the same
+drawn values (common random numbers: the cells are compared on the same draws).  A run whose wind
+sets no ``seed`` flies turbulence seeded by :func:`quadpilot.wind.run_seed` (the sweep's seed and
+k: child k of ``SeedSequence(seed)``, apart from the stream of the draws), the same in replicate k
+of every cell and different between replicates, recorded in the ``wind_seed`` column so that the
+run can be flown again alone.  A sweep without a grid has one cell, so k = i.  Every finished
 run is appended to ``results.csv`` at once (and flushed to disk), so an interrupted
 sweep keeps every finished run, and running the same command again runs only what is missing: a
 row torn by a crash is cut off first, and results of another sweep, scenario or quadpilot version
@@ -188,24 +191,36 @@ def _get_path(data: Any, path: str) -> Any:
     return target
 
 
+def grid_cells(sweep: Sweep) -> list[tuple[Any, ...]]:
+    """The grid's cells, each a combination of one value per grid path (in the order of the
+    paths), in run order: ``itertools.product`` over the paths as written.  A sweep without a
+    grid has one cell, ``()``."""
+    return list(itertools.product(*sweep.grid.values()))
+
+
 def draw_run(sweep: Sweep, base: Mapping[str, Any], index: int) -> tuple[dict[str, Any],
                                                                            dict[str, Any]]:
-    """The scenario data of run ``index`` and the values drawn for it, by path."""
+    """The scenario data of run ``index`` and the values drawn for it, by path.
+
+    Run ``index`` flies grid cell ``index // runs`` and is its replicate ``index % runs``: the
+    ``vary`` values come from ``default_rng([seed, replicate])`` and a wind without a seed gets
+    ``run_seed(seed, replicate)``, so replicate k of every cell flies the same draws and the
+    same turbulence (a paired comparison of the cells).  Without a grid the replicate is the
+    run's index."""
     data = json.loads(json.dumps(base))  # a deep copy of plain data
     values: dict[str, Any] = {}
-    grid_index, _ = divmod(index, sweep.runs)
-    combinations = list(itertools.product(*sweep.grid.values())) if sweep.grid else [()]
-    for path, value in zip(sweep.grid, combinations[grid_index], strict=True):
+    cell, replicate = divmod(index, sweep.runs)
+    for path, value in zip(sweep.grid, grid_cells(sweep)[cell], strict=True):
         _set_path(data, path, value)
         values[path] = value
-    rng = np.random.default_rng([sweep.seed, index])
+    rng = np.random.default_rng([sweep.seed, replicate])
     for path, distribution in sweep.vary.items():
         value = distribution.draw(rng, _get_path(data, path))
         _set_path(data, path, value)
         values[path] = value
     wind = _get_path(data, "environment.wind")
     if isinstance(wind, dict) and wind.get("seed") is None:
-        wind["seed"] = run_seed(sweep.seed, index)
+        wind["seed"] = run_seed(sweep.seed, replicate)
     return data, values
 
 
@@ -717,7 +732,14 @@ def _prepare_folder(folder: Path) -> None:
                          f"{error.strerror or error}") from None
 
 
-def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str) -> None:
+# How a sweep's runs draw their values, written in sweep.json: replicate k (run i % runs) of every
+# grid cell shares its draws and its turbulence seed.  A grid sweep's folder whose sweep.json does
+# not say so was begun when every run drew its own, and resuming it would mix the two.
+DRAWS = "paired by replicate"
+
+
+def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str,
+                 has_grid: bool) -> None:
     try:
         stamp = json.loads(stamp_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as error:
@@ -731,6 +753,12 @@ def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str)
     if stamp.get("fingerprint") != fingerprint:
         raise InputError(f"{folder}: holds results of a different sweep (or scenario); "
                          "use --force to start over")
+    if has_grid and stamp.get("draws") != DRAWS:  # without a grid the two ways draw alike
+        drawn = (f"draws {stamp['draws']!r}" if "draws" in stamp
+                 else "each run its own draws")
+        raise InputError(f"{folder}: holds results whose runs were drawn another way ({drawn}, "
+                         f"not {DRAWS}: the same draws in replicate k of every grid cell); use "
+                         "--force to start over")
 
 
 def run_sweep(
@@ -763,13 +791,13 @@ def run_sweep(
         for name in ("results.csv", "results.parquet", "sweep.json", "report.md"):
             (folder / name).unlink(missing_ok=True)
     if stamp_path.exists():
-        _check_stamp(folder, stamp_path, fingerprint, version)
+        _check_stamp(folder, stamp_path, fingerprint, version, bool(sweep.grid))
     elif results_path.exists():
         raise InputError(f"{folder}: holds a results.csv but no sweep.json, so which sweep it "
                          "belongs to is unknown; use --force to start over")
     else:
         write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
-                                "sweep": sweep.model_dump(mode="json")})
+                                "draws": DRAWS, "sweep": sweep.model_dump(mode="json")})
     columns = _columns(sweep)
     done = _existing(results_path, columns, sweep.total_runs())
     todo = [index for index in range(sweep.total_runs()) if index not in done]
