@@ -410,7 +410,12 @@ def test_a_windy_run_is_flown_again_alone_from_its_row(tmp_path: Path) -> None:
                  "wind_speed_mean_mps", "wind_speed_max_mps"):
         assert rows[1][name] == str(again[name]), name
     assert float(rows[1]["wind_speed_max_mps"]) > float(rows[1]["wind_speed_mean_mps"]) > 2.0
-    assert "| wind_speed_max_mps |" in (tmp_path / "out" / "report.md").read_text()
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "| wind_speed_max_mps |" in report
+    # no grid: no table of grid cells, no figure of them, the histograms
+    assert "## By grid cell" not in report and "cells.png" not in report
+    assert not (tmp_path / "out" / "cells.png").exists()
+    assert "![rms_cross_track_m.png](rms_cross_track_m.png)" in report
 
 
 def test_a_run_in_still_air_has_no_wind_seed(tmp_path: Path) -> None:

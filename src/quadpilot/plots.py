@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -357,13 +358,36 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     return paths
 
 
-def sweep_figures(rows: list[dict[str, str]], folder: Path) -> list[str]:
-    """Histograms of a sweep's clearance and tracking error, written into ``folder``."""
+HISTOGRAM_COLUMNS = (("min_clearance_m", "minimum clearance to a hurdle [m]"),
+                     ("rms_cross_track_m", "RMS cross-track error [m]"))
+CELLS_FIGURE = "cells.png"
+# every figure a sweep report may link (its folder is cleared of them by --force)
+SWEEP_FIGURES = (*(f"{column}.png" for column, _ in HISTOGRAM_COLUMNS), CELLS_FIGURE)
+# the grid-cell figure: inches of width per cell, and the widest it is drawn (beyond that the
+# cells share the width); a value longer than this many characters is cut short in a label
+CELL_WIDTH_IN = 0.55
+CELLS_FIGURE_MAX_WIDTH_IN = 20.0
+CELL_VALUE_CHARS = 14
+
+
+def _column_values(rows: Sequence[Mapping[str, str]], column: str) -> list[float]:
+    return [float(row[column]) for row in rows if row.get(column) not in (None, "")]
+
+
+def sweep_figures(rows: list[dict[str, str]], folder: Path,
+                  cells: Sequence[tuple[Sequence[str], Sequence[Mapping[str, str]]]] | None = None,
+                  cell_paths: Sequence[str] = ()) -> list[str]:
+    """A sweep's figures, written into ``folder``; their file names.
+
+    Histograms of the clearance and the tracking error over every run; with ``cells`` (a grid
+    sweep's cells, each its values as text, one per path of ``cell_paths``, and its rows)
+    also ``cells.png``, box plots comparing the cells (see :func:`plot_sweep_cells`)."""
     plt = _pyplot()
     written = []
-    for column, label in (("min_clearance_m", "minimum clearance to a hurdle [m]"),
-                          ("rms_cross_track_m", "RMS cross-track error [m]")):
-        values = [float(row[column]) for row in rows if row.get(column) not in (None, "")]
+    if cells is not None and plot_sweep_cells(cells, cell_paths, folder / CELLS_FIGURE):
+        written.append(CELLS_FIGURE)
+    for column, label in HISTOGRAM_COLUMNS:
+        values = _column_values(rows, column)
         if not values:
             continue
         figure, axes = plt.subplots(figsize=(6, 4))
@@ -376,3 +400,65 @@ def sweep_figures(rows: list[dict[str, str]], folder: Path) -> list[str]:
         save_figure(figure, folder / name)
         written.append(name)
     return written
+
+
+def _cell_label(values: Sequence[str]) -> str:
+    """A cell's values, each cut to ``CELL_VALUE_CHARS`` characters, joined by commas."""
+    return ", ".join(value if len(value) <= CELL_VALUE_CHARS
+                     else value[:CELL_VALUE_CHARS - 1] + "…" for value in values)
+
+
+def cells_figure_width(count: int) -> float:
+    """The width of the grid-cell figure in inches: growing with the number of cells, from 6 to
+    ``CELLS_FIGURE_MAX_WIDTH_IN``."""
+    return min(CELLS_FIGURE_MAX_WIDTH_IN, max(6.0, 1.5 + CELL_WIDTH_IN * count))
+
+
+def plot_sweep_cells(cells: Sequence[tuple[Sequence[str], Sequence[Mapping[str, str]]]],
+                     cell_paths: Sequence[str], path: str | os.PathLike[str]) -> Path | None:
+    """Box plots of ``rms_cross_track_m`` and (when some run has one) ``min_clearance_m``, one
+    box per grid cell in the order given, each run's value drawn over its box as a dot, the cells
+    labelled by their values; None (nothing written) when no run has either value.  A cell
+    without values keeps its place, marked "no values".  The figure widens with the number of
+    cells up to ``CELLS_FIGURE_MAX_WIDTH_IN``; the labels are turned when they would not fit."""
+    panels = []
+    for column, label in (("rms_cross_track_m", "RMS cross-track error [m]"),
+                          ("min_clearance_m", "minimum clearance [m]")):
+        values = [_column_values(cell_rows, column) for _, cell_rows in cells]
+        if any(values):
+            panels.append((label, values))
+    if not panels:
+        return None
+    plt = _pyplot()
+    count = len(cells)
+    labels = [_cell_label(values) for values, _ in cells]
+    width = cells_figure_width(count)
+    # about 0.075 in a character at the small font: turn the labels when they would overlap
+    turned = max(len(label) for label in labels) * 0.075 > 0.9 * (width - 1.5) / count
+    font = "small" if count <= 40 else "x-small"
+    label_room = 0.06 * max(len(label) for label in labels) if turned else 0.3
+    figure, axes_list = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                                     figsize=(width, 3.0 * len(panels) + 0.8 + label_room))
+    positions = np.arange(1, count + 1)
+    for axes, (label, values) in zip(axes_list[:, 0], panels, strict=True):
+        filled = [k for k, cell_values in enumerate(values) if cell_values]
+        axes.boxplot([values[k] for k in filled], positions=positions[filled], widths=0.6,
+                     showfliers=False, medianprops={"color": "tab:orange"})
+        for k in filled:
+            axes.plot(np.full(len(values[k]), positions[k]), values[k], ".", color="tab:blue",
+                      alpha=0.6, ms=5, zorder=3)
+        for k, cell_values in enumerate(values):
+            if not cell_values:
+                axes.text(positions[k], 0.5, "no values", transform=axes.get_xaxis_transform(),
+                          rotation=90, ha="center", va="center", color="0.5", fontsize=font)
+        axes.set_ylabel(label)
+        axes.grid(alpha=0.3, axis="y")
+    bottom = axes_list[-1, 0]
+    bottom.set_xlim(0.4, count + 0.6)
+    bottom.set_xticks(positions, labels, fontsize=font, rotation=45 if turned else 0,
+                      ha="right" if turned else "center", rotation_mode="anchor")
+    bottom.set_xlabel(f"grid cell ({', '.join(cell_paths)})" if cell_paths else "grid cell")
+    axes_list[0, 0].set_title("By grid cell: a box per cell (quartiles, whiskers to 1.5 IQR), "
+                              "a dot per run", fontsize="medium")
+    figure.tight_layout()
+    return save_figure(figure, path)

@@ -51,7 +51,7 @@ from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
 from quadpilot.mission import fly
-from quadpilot.plots import sweep_figures
+from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.wind import run_seed
 
@@ -788,7 +788,8 @@ def run_sweep(
     stamp_path = folder / "sweep.json"
     _prepare_folder(folder)
     if force:
-        for name in ("results.csv", "results.parquet", "sweep.json", "report.md"):
+        for name in ("results.csv", "results.parquet", "sweep.json", "report.md",
+                     *SWEEP_FIGURES):
             (folder / name).unlink(missing_ok=True)
     if stamp_path.exists():
         _check_stamp(folder, stamp_path, fingerprint, version, bool(sweep.grid))
@@ -884,20 +885,96 @@ def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
             q = np.percentile(values, [0, 5, 50, 95, 100])
             lines.append(f"| {column} | " + " | ".join(f"{v:.4g}" for v in q) + " |")
     lines.append("")
+    cells = _rows_by_cell(sweep, rows) if sweep.grid else None
+    figures = sweep_figures(rows, folder, cells=cells, cell_paths=list(sweep.grid))
+    if cells is not None:
+        lines += _cell_table(sweep, cells, rows)
+        lines += [f"![{name}]({name})" for name in figures if name == CELLS_FIGURE]
+        lines.append("")
     failures = [row for row in rows if row["status"] != "completed"][:20]
     if failures:
         lines += ["Runs that did not succeed (up to 20):", ""]
         lines += [f"- run {row['run']}: {row['status']}: {row['error'] or 'no reason recorded'}"
                   for row in failures]
         lines.append("")
-    for name in sweep_figures(rows, folder):
-        lines.append(f"![{name}]({name})")
+    lines += [f"![{name}]({name})" for name in figures if name != CELLS_FIGURE]
     text = "\n".join(lines) + "\n"
 
     def write(temporary: Path) -> None:
         temporary.write_text(text, encoding="utf-8")
 
     atomic_write(folder / "report.md", write)
+
+
+def _cell_value_text(value: Any) -> str:
+    """A grid value as the report shows it: a text as it is, null as ``none``, anything else as
+    JSON (``1.5``, ``[0, 1, 2]``)."""
+    if value is None:
+        return "none"
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def _rows_by_cell(sweep: Sweep, rows: list[dict[str, str]]
+                  ) -> list[tuple[tuple[str, ...], list[dict[str, str]]]]:
+    """Each grid cell (its values as text) with its rows, in grid order; a cell none of whose
+    runs is in ``rows`` has no rows."""
+    cells = grid_cells(sweep)
+    members: list[list[dict[str, str]]] = [[] for _ in cells]
+    for row in rows:
+        members[int(row["run"]) // sweep.runs].append(row)
+    return [(tuple(_cell_value_text(value) for value in cell), cell_rows)
+            for cell, cell_rows in zip(cells, members, strict=True)]
+
+
+def _percentile_text(rows: list[dict[str, str]], column: str, q: float) -> str:
+    values = _numbers(rows, column)
+    return f"{np.percentile(values, q):.4g}" if values.size else "–"
+
+
+def _cell_table(sweep: Sweep, cells: list[tuple[tuple[str, ...], list[dict[str, str]]]],
+                rows: list[dict[str, str]]) -> list[str]:
+    """The report's table of one row per grid cell, with the line that says how it is made."""
+    with_hurdles = _numbers(rows, "min_clearance_m").size > 0
+    # each column's heading and how it is made from the cell's rows
+    columns: list[tuple[str, Callable[[list[dict[str, str]]], str]]] = [
+        ("runs", lambda cell: str(len(cell))),
+        ("completed %", lambda cell: _share_text(cell, "completed")),
+        ("crashed %", lambda cell: _share_text(cell, "crashed")),
+        ("RMS cross-track p50 [m]", lambda cell: _percentile_text(cell, "rms_cross_track_m", 50)),
+        ("RMS cross-track p95 [m]", lambda cell: _percentile_text(cell, "rms_cross_track_m", 95)),
+        ("largest cross-track p95 [m]",
+         lambda cell: _percentile_text(cell, "max_cross_track_m", 95)),
+        *([("min clearance p1 [m]", lambda cell: _percentile_text(cell, "min_clearance_m", 1))]
+          if with_hurdles else []),
+        ("largest tilt p95 [deg]", lambda cell: _percentile_text(cell, "max_tilt_deg", 95)),
+        ("saturated fraction", _mean_saturated_text),
+        ("flight time p50 [s]", lambda cell: _percentile_text(cell, "flight_time_s", 50)),
+    ]
+    header = [*sweep.grid, *(name for name, _ in columns)]
+    lines = ["## By grid cell", "", _table_row(header), _table_row(["---"] * len(header))]
+    for values, cell_rows in cells:
+        lines.append(_table_row([*values, *(text(cell_rows) for _, text in columns)]))
+    lines += ["", "One row per grid cell, in run order. Percentiles: numpy's `percentile` "
+              "(linear) over the cell's runs that have the value, whatever their status; "
+              "saturated fraction: the mean over the cell's flown runs; completed % and "
+              "crashed % of all the cell's runs, invalid and error ones included; –: no run of "
+              "the cell has the value.", ""]
+    return lines
+
+
+def _share_text(rows: list[dict[str, str]], status: str) -> str:
+    if not rows:
+        return "–"
+    return f"{100 * sum(row['status'] == status for row in rows) / len(rows):.1f}"
+
+
+def _mean_saturated_text(rows: list[dict[str, str]]) -> str:
+    values = _numbers(rows, "saturated_fraction")
+    return f"{values.mean():.4g}" if values.size else "–"
+
+
+def _table_row(cells: Iterable[str]) -> str:
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 def sweep_rate(start: float, progress: SweepProgress) -> float:
