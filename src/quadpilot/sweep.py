@@ -1,11 +1,14 @@
 """Sweeps: many flights of one scenario with fields drawn at random or on a grid.
 
 A sweep file names a base scenario, the number of runs, a seed, and the fields to vary by their
-dotted path in the scenario.  Run i's values depend only on the seed and i (``default_rng([seed,
-i])``), so the results are the same whatever the number or order of workers.  A run whose wind
-sets no ``seed`` flies turbulence of its own, seeded by :func:`quadpilot.wind.run_seed` (the
-sweep's seed and i: child i of ``SeedSequence(seed)``, apart from the stream of the draws),
-recorded in the ``wind_seed`` column so that the run can be flown again alone.  Every finished
+dotted path in the scenario.  Run i flies grid cell i // runs and is replicate k = i % runs of
+it; its values depend only on the seed and k (``default_rng([seed, k])``), so the results are the
+same whatever the number or order of workers, and replicate k of every grid cell flies the same
+drawn values (common random numbers: the cells are compared on the same draws).  A run whose wind
+sets no ``seed`` flies turbulence seeded by :func:`quadpilot.wind.run_seed` (the sweep's seed and
+k: child k of ``SeedSequence(seed)``, apart from the stream of the draws), the same in replicate k
+of every cell and different between replicates, recorded in the ``wind_seed`` column so that the
+run can be flown again alone.  A sweep without a grid has one cell, so k = i.  Every finished
 run is appended to ``results.csv`` at once (and flushed to disk), so an interrupted
 sweep keeps every finished run, and running the same command again runs only what is missing: a
 row torn by a crash is cut off first, and results of another sweep, scenario or quadpilot version
@@ -48,7 +51,7 @@ from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
 from quadpilot.mission import fly
-from quadpilot.plots import sweep_figures
+from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.wind import run_seed
 
@@ -188,24 +191,36 @@ def _get_path(data: Any, path: str) -> Any:
     return target
 
 
+def grid_cells(sweep: Sweep) -> list[tuple[Any, ...]]:
+    """The grid's cells, each a combination of one value per grid path (in the order of the
+    paths), in run order: ``itertools.product`` over the paths as written.  A sweep without a
+    grid has one cell, ``()``."""
+    return list(itertools.product(*sweep.grid.values()))
+
+
 def draw_run(sweep: Sweep, base: Mapping[str, Any], index: int) -> tuple[dict[str, Any],
                                                                            dict[str, Any]]:
-    """The scenario data of run ``index`` and the values drawn for it, by path."""
+    """The scenario data of run ``index`` and the values drawn for it, by path.
+
+    Run ``index`` flies grid cell ``index // runs`` and is its replicate ``index % runs``: the
+    ``vary`` values come from ``default_rng([seed, replicate])`` and a wind without a seed gets
+    ``run_seed(seed, replicate)``, so replicate k of every cell flies the same draws and the
+    same turbulence (a paired comparison of the cells).  Without a grid the replicate is the
+    run's index."""
     data = json.loads(json.dumps(base))  # a deep copy of plain data
     values: dict[str, Any] = {}
-    grid_index, _ = divmod(index, sweep.runs)
-    combinations = list(itertools.product(*sweep.grid.values())) if sweep.grid else [()]
-    for path, value in zip(sweep.grid, combinations[grid_index], strict=True):
+    cell, replicate = divmod(index, sweep.runs)
+    for path, value in zip(sweep.grid, grid_cells(sweep)[cell], strict=True):
         _set_path(data, path, value)
         values[path] = value
-    rng = np.random.default_rng([sweep.seed, index])
+    rng = np.random.default_rng([sweep.seed, replicate])
     for path, distribution in sweep.vary.items():
         value = distribution.draw(rng, _get_path(data, path))
         _set_path(data, path, value)
         values[path] = value
     wind = _get_path(data, "environment.wind")
     if isinstance(wind, dict) and wind.get("seed") is None:
-        wind["seed"] = run_seed(sweep.seed, index)
+        wind["seed"] = run_seed(sweep.seed, replicate)
     return data, values
 
 
@@ -717,7 +732,14 @@ def _prepare_folder(folder: Path) -> None:
                          f"{error.strerror or error}") from None
 
 
-def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str) -> None:
+# How a sweep's runs draw their values, written in sweep.json: replicate k (run i % runs) of every
+# grid cell shares its draws and its turbulence seed.  A grid sweep's folder whose sweep.json does
+# not say so was begun when every run drew its own, and resuming it would mix the two.
+DRAWS = "paired by replicate"
+
+
+def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str,
+                 has_grid: bool) -> None:
     try:
         stamp = json.loads(stamp_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as error:
@@ -731,6 +753,12 @@ def _check_stamp(folder: Path, stamp_path: Path, fingerprint: str, version: str)
     if stamp.get("fingerprint") != fingerprint:
         raise InputError(f"{folder}: holds results of a different sweep (or scenario); "
                          "use --force to start over")
+    if has_grid and stamp.get("draws") != DRAWS:  # without a grid the two ways draw alike
+        drawn = (f"draws {stamp['draws']!r}" if "draws" in stamp
+                 else "each run its own draws")
+        raise InputError(f"{folder}: holds results whose runs were drawn another way ({drawn}, "
+                         f"not {DRAWS}: the same draws in replicate k of every grid cell); use "
+                         "--force to start over")
 
 
 def run_sweep(
@@ -760,16 +788,17 @@ def run_sweep(
     stamp_path = folder / "sweep.json"
     _prepare_folder(folder)
     if force:
-        for name in ("results.csv", "results.parquet", "sweep.json", "report.md"):
+        for name in ("results.csv", "results.parquet", "sweep.json", "report.md",
+                     *SWEEP_FIGURES):
             (folder / name).unlink(missing_ok=True)
     if stamp_path.exists():
-        _check_stamp(folder, stamp_path, fingerprint, version)
+        _check_stamp(folder, stamp_path, fingerprint, version, bool(sweep.grid))
     elif results_path.exists():
         raise InputError(f"{folder}: holds a results.csv but no sweep.json, so which sweep it "
                          "belongs to is unknown; use --force to start over")
     else:
         write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
-                                "sweep": sweep.model_dump(mode="json")})
+                                "draws": DRAWS, "sweep": sweep.model_dump(mode="json")})
     columns = _columns(sweep)
     done = _existing(results_path, columns, sweep.total_runs())
     todo = [index for index in range(sweep.total_runs()) if index not in done]
@@ -856,20 +885,96 @@ def _report(folder: Path, sweep: Sweep, rows: list[dict[str, str]]) -> None:
             q = np.percentile(values, [0, 5, 50, 95, 100])
             lines.append(f"| {column} | " + " | ".join(f"{v:.4g}" for v in q) + " |")
     lines.append("")
+    cells = _rows_by_cell(sweep, rows) if sweep.grid else None
+    figures = sweep_figures(rows, folder, cells=cells, cell_paths=list(sweep.grid))
+    if cells is not None:
+        lines += _cell_table(sweep, cells, rows)
+        lines += [f"![{name}]({name})" for name in figures if name == CELLS_FIGURE]
+        lines.append("")
     failures = [row for row in rows if row["status"] != "completed"][:20]
     if failures:
         lines += ["Runs that did not succeed (up to 20):", ""]
         lines += [f"- run {row['run']}: {row['status']}: {row['error'] or 'no reason recorded'}"
                   for row in failures]
         lines.append("")
-    for name in sweep_figures(rows, folder):
-        lines.append(f"![{name}]({name})")
+    lines += [f"![{name}]({name})" for name in figures if name != CELLS_FIGURE]
     text = "\n".join(lines) + "\n"
 
     def write(temporary: Path) -> None:
         temporary.write_text(text, encoding="utf-8")
 
     atomic_write(folder / "report.md", write)
+
+
+def _cell_value_text(value: Any) -> str:
+    """A grid value as the report shows it: a text as it is, null as ``none``, anything else as
+    JSON (``1.5``, ``[0, 1, 2]``)."""
+    if value is None:
+        return "none"
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def _rows_by_cell(sweep: Sweep, rows: list[dict[str, str]]
+                  ) -> list[tuple[tuple[str, ...], list[dict[str, str]]]]:
+    """Each grid cell (its values as text) with its rows, in grid order; a cell none of whose
+    runs is in ``rows`` has no rows."""
+    cells = grid_cells(sweep)
+    members: list[list[dict[str, str]]] = [[] for _ in cells]
+    for row in rows:
+        members[int(row["run"]) // sweep.runs].append(row)
+    return [(tuple(_cell_value_text(value) for value in cell), cell_rows)
+            for cell, cell_rows in zip(cells, members, strict=True)]
+
+
+def _percentile_text(rows: list[dict[str, str]], column: str, q: float) -> str:
+    values = _numbers(rows, column)
+    return f"{np.percentile(values, q):.4g}" if values.size else "–"
+
+
+def _cell_table(sweep: Sweep, cells: list[tuple[tuple[str, ...], list[dict[str, str]]]],
+                rows: list[dict[str, str]]) -> list[str]:
+    """The report's table of one row per grid cell, with the line that says how it is made."""
+    with_hurdles = _numbers(rows, "min_clearance_m").size > 0
+    # each column's heading and how it is made from the cell's rows
+    columns: list[tuple[str, Callable[[list[dict[str, str]]], str]]] = [
+        ("runs", lambda cell: str(len(cell))),
+        ("completed %", lambda cell: _share_text(cell, "completed")),
+        ("crashed %", lambda cell: _share_text(cell, "crashed")),
+        ("RMS cross-track p50 [m]", lambda cell: _percentile_text(cell, "rms_cross_track_m", 50)),
+        ("RMS cross-track p95 [m]", lambda cell: _percentile_text(cell, "rms_cross_track_m", 95)),
+        ("largest cross-track p95 [m]",
+         lambda cell: _percentile_text(cell, "max_cross_track_m", 95)),
+        *([("min clearance p1 [m]", lambda cell: _percentile_text(cell, "min_clearance_m", 1))]
+          if with_hurdles else []),
+        ("largest tilt p95 [deg]", lambda cell: _percentile_text(cell, "max_tilt_deg", 95)),
+        ("saturated fraction", _mean_saturated_text),
+        ("flight time p50 [s]", lambda cell: _percentile_text(cell, "flight_time_s", 50)),
+    ]
+    header = [*sweep.grid, *(name for name, _ in columns)]
+    lines = ["## By grid cell", "", _table_row(header), _table_row(["---"] * len(header))]
+    for values, cell_rows in cells:
+        lines.append(_table_row([*values, *(text(cell_rows) for _, text in columns)]))
+    lines += ["", "One row per grid cell, in run order. Percentiles: numpy's `percentile` "
+              "(linear) over the cell's runs that have the value, whatever their status; "
+              "saturated fraction: the mean over the cell's flown runs; completed % and "
+              "crashed % of all the cell's runs, invalid and error ones included; –: no run of "
+              "the cell has the value.", ""]
+    return lines
+
+
+def _share_text(rows: list[dict[str, str]], status: str) -> str:
+    if not rows:
+        return "–"
+    return f"{100 * sum(row['status'] == status for row in rows) / len(rows):.1f}"
+
+
+def _mean_saturated_text(rows: list[dict[str, str]]) -> str:
+    values = _numbers(rows, "saturated_fraction")
+    return f"{values.mean():.4g}" if values.size else "–"
+
+
+def _table_row(cells: Iterable[str]) -> str:
+    return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 def sweep_rate(start: float, progress: SweepProgress) -> float:
