@@ -18,6 +18,7 @@ this machine is shared and noisy, so each timing is the best of several repeats.
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import os
 import subprocess
@@ -207,9 +208,10 @@ def main() -> None:
         kernels[f"open loop, {model}"] = flight_runner(vehicle, calm_air, state0, schedule, model)
         kernels[f"closed loop, {model}"] = closed_loop_runner(vehicle, calm_air, state0,
                                                               setpoints, model)
-    geometric = qp.Controller.preset("geometric")
-    kernels["closed loop, quaternion, geometric controller"] = lambda: qp.fly_to(
-        vehicle, state0, setpoints, seconds, environment=calm_air, controller=geometric)
+    for preset in ("geometric", "pid", "robust"):
+        kernels[f"closed loop, quaternion, {preset} controller"] = functools.partial(
+            qp.fly_to, vehicle, state0, setpoints, seconds, environment=calm_air,
+            controller=qp.Controller.preset(preset))
     for runner in kernels.values():
         runner()  # compiled and warm
     speeds = {name: steps / best_of(repeats, runner) for name, runner in kernels.items()}
@@ -218,6 +220,10 @@ def main() -> None:
     for loop in ("open loop", "closed loop"):
         print(f"quaternion kernel / Euler kernel, {loop}, same run: "
               f"{speeds[f'{loop}, quaternion'] / speeds[f'{loop}, euler']:.2f}x")
+    for preset in ("geometric", "pid", "robust"):
+        ratio = (speeds[f"closed loop, quaternion, {preset} controller"]
+                 / speeds["closed loop, quaternion"])
+        print(f"{preset} controller / paper cascade, closed loop, same run: {ratio:.2f}x")
 
     # the real air: the same flight with the preset's aerodynamics in a 5 m/s west wind with
     # moderate Dryden turbulence, against the calm, drag-free loop measured beside it

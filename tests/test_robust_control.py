@@ -86,6 +86,45 @@ def test_the_indi_estimate_is_the_force_the_hover_balances() -> None:
     assert estimate[1] > 2.0  # the drag pushes east, about 2.7 m/s²
 
 
+def _force_estimate(simulation: qp.Simulation) -> np.ndarray:
+    memory = simulation.checkpoint().memory
+    return memory[G.MEMORY_FORCE_DISTURBANCE:G.MEMORY_FORCE_DISTURBANCE + 3]
+
+
+def test_indi_sees_no_disturbance_where_there_is_none() -> None:
+    """Drag-free, in still air, nothing acts but gravity and the rotors, so the estimates must
+    stay near zero: through a take-off after two seconds at rest on the ground (the ground's
+    push must not leak into the filters: it read −3.55 m/s² at lift-off before they were
+    restarted on the ground), on an ideal vehicle from its first step (the inputs of a step
+    before the first are unknown: it sank 14 mm before the filters started at the estimate
+    zero), and through a hard attitude sweep (the gyroscopic term filtered with the rotors'
+    torque: 2.6e-3 N·m of false torque before; measured now 2.2e-5, 7e-7 m/s² at take-off)."""
+    vehicle = qp.Vehicle.preset("luukkonen2011", aerodynamics=None)
+    robust = qp.Controller.preset("robust")
+    simulation = qp.Simulation(vehicle, [0.0] * 12, controller=robust)
+    simulation.run([0.0, 0.0, 0.0, 0.0], 2.0, mode="position")
+    worst = 0.0
+    for _ in range(60):
+        simulation.run([0.0, 0.0, 2.0, 0.0], 0.005, mode="position")
+        worst = max(worst, float(np.abs(_force_estimate(simulation)).max()))
+    assert -simulation.flight().states[-1, S.Z] > 0.1  # it did take off
+    assert worst < 1e-4
+    ideal = qp.fly_to(vehicle, HOVER_10M, [0.0, 0.0, 10.0, 0.0], 2.0, controller=robust,
+                      ideal=True, environment=qp.Environment(ground=False))
+    assert np.abs(ideal.states[:, S.Z] + 10.0).max() < 1e-9
+    sweep = qp.Simulation(vehicle, HOVER_10M, controller=robust,
+                          environment=qp.Environment(ground=False))
+    t = np.arange(0.0, 3.0, 0.001)
+    attitudes = np.column_stack([0.5 * np.sin(3 * t), 0.5 * np.cos(2 * t), 2 * t])
+    worst = 0.0
+    for block in range(30):
+        sweep.run(attitudes[block * 100:(block + 1) * 100], 0.1, mode="attitude")
+        memory = sweep.checkpoint().memory
+        torque = memory[G.MEMORY_TORQUE_DISTURBANCE:G.MEMORY_TORQUE_DISTURBANCE + 3]
+        worst = max(worst, float(np.abs(torque).max()))
+    assert worst < 2e-4
+
+
 def test_pid_integrates_nothing_while_the_ground_holds_it() -> None:
     """Resting on the ground and asked for a point below it, the PID sees a velocity error
     forever; its integrals must stay zero, and on a later climb to 2 m it must not overshoot by
@@ -113,7 +152,7 @@ def test_pid_velocity_integral_stays_clamped_and_frozen_at_the_tilt_limit() -> N
                                environment=qp.Environment(ground=False))
     simulation.run([60.0, 0.0, 10.0, 0.0], 3.0, mode="position")  # mid-dash, leaning hard
     integral = simulation.checkpoint().memory[G.MEMORY_VELOCITY_INTEGRAL]
-    assert abs(integral) <= controller.velocity.integral_limit
+    assert integral == 0.0 < controller.velocity.integral_limit  # frozen all along the dash
     simulation.run([60.0, 0.0, 10.0, 0.0], 27.0, mode="position")
     north = simulation.flight().states[:, S.X]
     assert north.max() - 60.0 < 0.05
@@ -178,7 +217,7 @@ def test_presets_and_overrides() -> None:
         qp.Controller.preset("robust", {"filter_cutoff": 0.0})
     with pytest.raises(ValidationError, match="Extra inputs"):
         qp.Controller.preset("robust", {"position": {"kp": 1.0}})
-    with pytest.raises(ValueError, match="unknown controller preset 'lqr'.*robust"):
+    with pytest.raises(ValueError, match=r"unknown controller preset 'lqr'.*robust"):
         qp.Controller.preset("lqr")
 
 

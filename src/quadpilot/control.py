@@ -411,7 +411,7 @@ class PIDController(_PerUnitLaw):
       ``kp_rate = 40 /s`` and ``kp_att = 8 /s`` its poles are −11 and −29 rad/s, no overshoot,
       as fast as the geometric law's double pole at −10.  The rate integral (ki = 20 /s²) only
       trims what the model leaves out; it adds a slow zero and pole near −0.5 rad/s.  Yaw:
-      ``kp_rate = 10``, ``kp_att = 3``, poles −5 and −5 (+ the integral's), gentle, since the
+      ``kp_rate = 10``, ``kp_att = 3``, poles −5 ± 2.2j (+ the integral's), gentle, since the
       rotors of ``luukkonen2011`` give only 20 rad/s² about z.
     * velocity and position, per axis ``s³ + kv s² + (kv kp + ki) s + ki kp`` (the position P
       in front of the velocity PI): kp = 1.5 /s, kv = 5 /s, ki = 4 /s² put its poles at −0.71
@@ -450,8 +450,8 @@ class PIDController(_PerUnitLaw):
         """Why this controller cannot fly ``vehicle``, or None (as for the geometric law)."""
         stiffness = self._attitude_stiffness()
         return _unit_gain_misfit(vehicle, self.position.max_tilt, stiffness,
-                                 f"the attitude and rate gains (kp_att·kp_rate = "
-                                 f"{min(stiffness):g}..{max(stiffness):g} /s²)")
+                                 f"the product of the attitude and rate gains, kp_att·kp_rate = "
+                                 f"{min(stiffness):g}..{max(stiffness):g} /s²,")
 
     def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
         """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
@@ -501,8 +501,8 @@ class RobustController(_PerUnitLaw):
     ``filter_cutoff``: the first-order low-pass on the measured accelerations and on
     the rotors' thrust and torque (the same on both, so they stay in step).  A constant
     disturbance is then taken out as ``e^{−t/T}``, T = 1/(2π·cutoff): 20 Hz gives T = 8 ms,
-    forty times faster than the attitude loop, and still a filter for the sensors that the
-    simulator will add.
+    about 13 times faster than the attitude loop (its poles at −10 rad/s), and still a filter
+    for the sensors that the simulator will add.
     """
 
     PRESETS: ClassVar[dict[str, dict[str, Any]]]

@@ -105,8 +105,9 @@ def write_still_air(params: np.ndarray) -> None:
 
 
 def run_seed(seed: int, index: int) -> int:
-    """A 64-bit turbulence seed for run ``index`` of a sweep whose seed is ``seed``: different for
-    every run, the same every time (numpy's ``SeedSequence(seed, spawn_key=(index,))``)."""
+    """A 64-bit turbulence seed for replicate ``index`` of a sweep whose seed is ``seed`` (the
+    sweep passes the run's number within its grid cell): different for every replicate, the
+    same every time (numpy's ``SeedSequence(seed, spawn_key=(index,))``)."""
     words = np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(2, np.uint32)
     return (int(words[0]) << 32) | int(words[1])
 

@@ -13,13 +13,14 @@ the increment that turns the measured acceleration into the one wanted::
     T_cmd = T_f + m (a_ref − a_f)           τ_cmd = τ_f + J (α_ref − α_f)
 
 with ``a_f`` and ``α_f`` the measured linear and angular accelerations and ``T_f``, ``τ_f`` the
-rotors' thrust vector and torque, all through the same first-order low-pass (at
-``filter_cutoff``) so that they are in step.  Whatever else acts — drag, wind, gusts, a
-disturbance nobody modelled — is in the measured acceleration and so is cancelled without being
-modelled.  Written out, the same law is the nominal inversion less a measured disturbance::
+rotors' thrust vector and torque (the torque less the gyroscopic term Ω × JΩ), all through the
+same first-order low-pass (at ``filter_cutoff``) so that they are in step.  Whatever else
+acts — drag, wind, gusts, a disturbance nobody modelled — is in the measured acceleration and so
+is cancelled without being modelled.  Written out, the same law is the nominal inversion less
+a measured disturbance::
 
     d_f = a_f − g e3 − T_f/m                (m/s², NED: what is not gravity or thrust)
-    D_f = J α_f + Ω × JΩ − τ_f              (N·m, body: what is not the rotors' torque)
+    D_f = J α_f − (τ − Ω × JΩ)_f            (N·m, body: what is not the rotors' torque)
 
 and that is how it is flown here: the geometric law of :mod:`quadpilot.core.geometric` gives
 ``a_ref`` (``−kx e_x − kv e_v + a_d``), R_d and its rate, and ``α_ref`` (``−kr e_R − komega
@@ -32,11 +33,14 @@ disturbance the geometric loop feels decays to zero and the tracking error with 
 offset in a steady wind, without an integrator to wind up.  The estimate does not need the
 disturbance's shape, size or cause; what it needs is that the rotor speeds and the accelerations
 are measured (here: from the state, the accelerations as differences of successive velocities
-and rates over the step).  Its limits: a disturbance faster than the filter is met late, and the
-one-step delay of the measurement bounds how high the cutoff may go (tests/test_robust.py).
+and rates over the step).  Its limit: a disturbance faster than the filter is met late.
 
-The estimates are held at zero while the vehicle rests on the ground (the ground's reaction is
-not a disturbance to fly against) and at the first step, before there is a difference to take.
+At the first step, and at every step while the vehicle rests on the ground (the ground's
+reaction is not a disturbance to fly against), the filters are set where the estimates are zero:
+the velocity and rates as they are, the thrust balancing gravity, so that after a take-off the
+estimate starts from zero, not from the push of the ground.  (The thrust is read with the
+attitude and rotor speeds at the end of the step, the acceleration as the step's average: at
+dt = 1 ms a mismatch of about 0.02 m/s² in a hard turn.)
 """
 
 import numpy as np
@@ -52,17 +56,12 @@ from quadpilot.core.pid import low_pass_share, on_ground
 
 
 @jit
-def _filtered(memory: np.ndarray, entry: int, value: float, share: float, started: bool
-              ) -> tuple[float, float]:
-    """The low-passed measurement at ``memory[entry]`` updated with its new ``value``, and its
-    rate of change over this step (zero at the first step, when the filter starts at the
-    value)."""
-    if not started:
-        memory[entry] = value
-        return value, 0.0
+def _filtered(memory: np.ndarray, entry: int, value: float, share: float) -> float:
+    """The low-passed measurement at ``memory[entry]`` updated with its new ``value``; returns
+    the change of the filtered value over this step."""
     change = share * (value - memory[entry])
     memory[entry] += change
-    return memory[entry], change
+    return change
 
 
 @jit
@@ -96,42 +95,43 @@ def indi_law(
     u = state[S.U]
     v = state[S.V]
     w = state[S.W]
-    p = state[S.P]
-    q = state[S.Q]
-    r = state[S.R]
-    ixx = params[P.IXX]
-    iyy = params[P.IYY]
-    izz = params[P.IZZ]
-    force = G.MEMORY_FILTERED_THRUST
-    disturbance = G.MEMORY_FORCE_DISTURBANCE
+    rates = (state[S.P], state[S.Q], state[S.R])
+    inertia = (params[P.IXX], params[P.IYY], params[P.IZZ])
+    p, q, r = rates
+    ixx, iyy, izz = inertia
+    # the rotors' torque less the gyroscopic Ω × JΩ, filtered as one, so that J α_f − LP(τ − Ω ×
+    # JΩ) is the filtered disturbance torque
+    net_torque = (torque_x - (izz - iyy) * q * r, torque_y - (ixx - izz) * r * p,
+                  torque_z - (iyy - ixx) * p * q)
+    force = G.MEMORY_FORCE_DISTURBANCE
+    torque = G.MEMORY_TORQUE_DISTURBANCE
+    seed = not started or on_ground(state, params)
     for axis in range(3):
         velocity = (rotation[3 * axis] * u + rotation[3 * axis + 1] * v
                     + rotation[3 * axis + 2] * w)
-        _, change = _filtered(memory, G.MEMORY_FILTERED_VELOCITY + axis, velocity, share,
-                              started)
-        thrust_filtered, _ = _filtered(memory, force + axis,
-                                       -share_of_mass * rotation[3 * axis + 2], share, started)
         gravity = params[P.GRAVITY] if axis == 2 else 0.0
-        memory[disturbance + axis] = change / dt - gravity - thrust_filtered
-    torques = (torque_x, torque_y, torque_z)
-    rates = (p, q, r)
-    inertia = (ixx, iyy, izz)
-    # Ω × JΩ = ((Izz − Iyy) q r, (Ixx − Izz) r p, (Iyy − Ixx) p q), at the rates now
-    gyroscopic = ((izz - iyy) * q * r, (ixx - izz) * r * p, (iyy - ixx) * p * q)
-    torque_disturbance = G.MEMORY_TORQUE_DISTURBANCE
-    for axis in range(3):
-        _, change = _filtered(memory, G.MEMORY_FILTERED_RATE + axis, rates[axis], share, started)
-        torque_filtered, _ = _filtered(memory, G.MEMORY_FILTERED_TORQUE + axis, torques[axis],
-                                       share, started)
-        memory[torque_disturbance + axis] = (inertia[axis] * change / dt + gyroscopic[axis]
-                                             - torque_filtered)
+        if seed:
+            # start (or restart) every filter where the estimate is zero: the velocity and rate
+            # as they are (no acceleration measured yet), the thrust balancing gravity
+            memory[G.MEMORY_FILTERED_VELOCITY + axis] = velocity
+            memory[G.MEMORY_FILTERED_RATE + axis] = rates[axis]
+            memory[G.MEMORY_FILTERED_THRUST + axis] = -gravity
+            memory[G.MEMORY_FILTERED_TORQUE + axis] = 0.0
+            memory[force + axis] = 0.0
+            memory[torque + axis] = 0.0
+            continue
+        acceleration = _filtered(memory, G.MEMORY_FILTERED_VELOCITY + axis, velocity,
+                                 share) / dt
+        _filtered(memory, G.MEMORY_FILTERED_THRUST + axis,
+                  -share_of_mass * rotation[3 * axis + 2], share)
+        memory[force + axis] = (acceleration - gravity
+                                - memory[G.MEMORY_FILTERED_THRUST + axis])
+        angular = _filtered(memory, G.MEMORY_FILTERED_RATE + axis, rates[axis], share) / dt
+        _filtered(memory, G.MEMORY_FILTERED_TORQUE + axis, net_torque[axis], share)
+        memory[torque + axis] = (inertia[axis] * angular
+                                 - memory[G.MEMORY_FILTERED_TORQUE + axis])
     memory[G.MEMORY_STARTED] = 1.0
-    if not started or on_ground(state, params):
-        for entry in range(3):
-            memory[disturbance + entry] = 0.0
-            memory[torque_disturbance + entry] = 0.0
     return geometric_law(
         state, setpoint, attitude_mode, params, gains, thrust_coefficient, references,
-        (memory[disturbance], memory[disturbance + 1], memory[disturbance + 2]),
-        (memory[torque_disturbance], memory[torque_disturbance + 1],
-         memory[torque_disturbance + 2]))
+        (memory[force], memory[force + 1], memory[force + 2]),
+        (memory[torque], memory[torque + 1], memory[torque + 2]))
