@@ -61,7 +61,7 @@ def _filtered(memory: np.ndarray, entry: int, value: float, share: float) -> flo
     the change of the filtered value over this step."""
     change = share * (value - memory[entry])
     memory[entry] += change
-    return change
+    return float(change)
 
 
 @jit
