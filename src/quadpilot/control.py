@@ -261,6 +261,16 @@ class _PerUnitLaw(_Strict):
         return 1
 
 
+TiltLimit = Annotated[Number, Field(gt=0.0, le=math.radians(80.0))]
+"""A limit on tilt, rad: above 0, at most 80°."""
+
+
+def _thrust_tilt_field() -> Any:
+    """The ``max_tilt`` field of the laws that limit the thrust direction (default 30°)."""
+    return Field(default=math.radians(30.0),
+                 description="limit on the angle between the desired thrust and vertical, rad")
+
+
 class GeometricPositionGains(_Strict):
     """Position loop of the geometric law: desired acceleration per m of position error (kx, 1/s²)
     and per m/s of velocity error (kv, 1/s), i.e. Lee's k_x and k_v over the mass; the desired
@@ -268,9 +278,7 @@ class GeometricPositionGains(_Strict):
 
     kx: Positive = Field(description="desired acceleration per m of position error, 1/s²")
     kv: Positive = Field(description="desired acceleration per m/s of velocity error, 1/s")
-    max_tilt: Annotated[Number, Field(gt=0.0, le=math.radians(80.0))] = Field(
-        default=math.radians(30.0),
-        description="limit on the angle between the desired thrust and vertical, rad")
+    max_tilt: TiltLimit = _thrust_tilt_field()
 
 
 class GeometricAttitudeGains(_Strict):
@@ -341,12 +349,7 @@ class GeometricController(_PerUnitLaw):
     def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
         """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
         ``LAW`` = geometric; the other laws' entries stay zero."""
-        gains = _unit_gain_vector(G.LAW_GEOMETRIC, self.position.max_tilt, dt, ideal)
-        gains[G.GEOMETRIC_KX] = self.position.kx
-        gains[G.GEOMETRIC_KV] = self.position.kv
-        gains[G.GEOMETRIC_KR] = self.attitude.kr
-        gains[G.GEOMETRIC_KOMEGA] = self.attitude.komega
-        return gains
+        return _geometric_gain_vector(G.LAW_GEOMETRIC, self.position, self.attitude, dt, ideal)
 
 
 class PIDGains(_Strict):
@@ -364,9 +367,7 @@ class PIDPositionGains(_Strict):
 
     horizontal: Positive = Field(description="horizontal velocity per m of error, 1/s")
     vertical: Positive = Field(description="climb rate per m of altitude error, 1/s")
-    max_tilt: Annotated[Number, Field(gt=0.0, le=math.radians(80.0))] = Field(
-        default=math.radians(30.0),
-        description="limit on the angle between the desired thrust and vertical, rad")
+    max_tilt: TiltLimit = _thrust_tilt_field()
 
 
 class PIDVelocityGains(_Strict):
@@ -459,23 +460,14 @@ class PIDController(_PerUnitLaw):
         gains = _unit_gain_vector(G.LAW_PID, self.position.max_tilt, dt, ideal)
         gains[G.PID_POSITION_KP] = self.position.horizontal
         gains[G.PID_POSITION_KP_VERTICAL] = self.position.vertical
-        horizontal, vertical = self.velocity.horizontal, self.velocity.vertical
-        gains[G.PID_VELOCITY_KP] = horizontal.kp
-        gains[G.PID_VELOCITY_KI] = horizontal.ki
-        gains[G.PID_VELOCITY_KD] = horizontal.kd
-        gains[G.PID_VELOCITY_KP_VERTICAL] = vertical.kp
-        gains[G.PID_VELOCITY_KI_VERTICAL] = vertical.ki
-        gains[G.PID_VELOCITY_KD_VERTICAL] = vertical.kd
+        for first, term in ((G.PID_VELOCITY_KP, self.velocity.horizontal),
+                            (G.PID_VELOCITY_KP_VERTICAL, self.velocity.vertical),
+                            (G.PID_RATE_KP, self.rate.roll_pitch),
+                            (G.PID_RATE_KP_YAW, self.rate.yaw)):
+            gains[first:first + 3] = term.kp, term.ki, term.kd  # kp, ki, kd are adjacent
         gains[G.PID_VELOCITY_INTEGRAL_LIMIT] = self.velocity.integral_limit
         gains[G.PID_ATTITUDE_KP] = self.attitude.roll_pitch
         gains[G.PID_ATTITUDE_KP_YAW] = self.attitude.yaw
-        roll_pitch, yaw = self.rate.roll_pitch, self.rate.yaw
-        gains[G.PID_RATE_KP] = roll_pitch.kp
-        gains[G.PID_RATE_KI] = roll_pitch.ki
-        gains[G.PID_RATE_KD] = roll_pitch.kd
-        gains[G.PID_RATE_KP_YAW] = yaw.kp
-        gains[G.PID_RATE_KI_YAW] = yaw.ki
-        gains[G.PID_RATE_KD_YAW] = yaw.kd
         gains[G.PID_RATE_INTEGRAL_LIMIT] = self.rate.integral_limit
         gains[G.PID_DERIVATIVE_CUTOFF] = self.derivative_cutoff
         return gains
@@ -524,11 +516,7 @@ class RobustController(_PerUnitLaw):
     def pack(self, dt: float, ideal: bool = False) -> np.ndarray:
         """The flat gain vector the compiled controller reads (:mod:`quadpilot.core.gains`), with
         ``LAW`` = INDI and the geometric law's entries."""
-        gains = _unit_gain_vector(G.LAW_INDI, self.position.max_tilt, dt, ideal)
-        gains[G.GEOMETRIC_KX] = self.position.kx
-        gains[G.GEOMETRIC_KV] = self.position.kv
-        gains[G.GEOMETRIC_KR] = self.attitude.kr
-        gains[G.GEOMETRIC_KOMEGA] = self.attitude.komega
+        gains = _geometric_gain_vector(G.LAW_INDI, self.position, self.attitude, dt, ideal)
         gains[G.INDI_FILTER_CUTOFF] = self.filter_cutoff
         return gains
 
@@ -545,6 +533,18 @@ def _unit_gain_vector(law: float, max_tilt: float, dt: float, ideal: bool) -> np
     gains[G.OUTER_EVERY] = 1
     gains[G.IDEAL] = 1.0 if ideal else 0.0
     gains[G.TIME_STEP] = dt
+    return gains
+
+
+def _geometric_gain_vector(law: float, position: GeometricPositionGains,
+                           attitude: GeometricAttitudeGains, dt: float, ideal: bool
+                           ) -> np.ndarray:
+    """A gain vector for ``law`` (geometric or INDI) with the geometric law's four gains."""
+    gains = _unit_gain_vector(law, position.max_tilt, dt, ideal)
+    gains[G.GEOMETRIC_KX] = position.kx
+    gains[G.GEOMETRIC_KV] = position.kv
+    gains[G.GEOMETRIC_KR] = attitude.kr
+    gains[G.GEOMETRIC_KOMEGA] = attitude.komega
     return gains
 
 

@@ -323,6 +323,19 @@ def desired_rotation(force_north: float, force_east: float, force_down: float, y
 
 
 @jit
+def attitude_setpoint(setpoint: np.ndarray, references: np.ndarray
+                      ) -> tuple[Rotation, float, float, float, float]:
+    """An attitude-mode set-point read for a law on SO(3): ``(R_d, thrust, Ω_d)`` from its
+    Z-Y-X Euler angles (any values), its thrust and its own turning rate (columns 4–6, in R_d's
+    body axes), with the log's position references NaN."""
+    references[0] = math.nan
+    references[1] = math.nan
+    references[2] = math.nan
+    return (euler_rotation(setpoint[0], setpoint[1], setpoint[2]), setpoint[3], setpoint[4],
+            setpoint[5], setpoint[6])
+
+
+@jit
 def geometric_law(
     state: np.ndarray, setpoint: np.ndarray, attitude_mode: bool, params: np.ndarray,
     gains: np.ndarray, thrust_coefficient: float, references: np.ndarray,
@@ -345,15 +358,8 @@ def geometric_law(
     rate_y = 0.0
     rate_z = 0.0
     if attitude_mode:
-        references[0] = math.nan
-        references[1] = math.nan
-        references[2] = math.nan
-        desired = euler_rotation(setpoint[0], setpoint[1], setpoint[2])
-        thrust = setpoint[3]
+        desired, thrust, rate_x, rate_y, rate_z = attitude_setpoint(setpoint, references)
         limited = False
-        rate_x = setpoint[4]  # the set-point's own turning rate, in R_d's body axes
-        rate_y = setpoint[5]
-        rate_z = setpoint[6]
     else:
         references[0] = setpoint[0]
         references[1] = setpoint[1]

@@ -36,9 +36,10 @@ from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core._jit import jit
-from quadpilot.core.dynamics import attitude_matrix, euler_rotation
+from quadpilot.core.dynamics import attitude_matrix
 from quadpilot.core.geometric import (
     attitude_error,
+    attitude_setpoint,
     desired_rotation,
     limit_tilt,
     rotation_euler_angles,
@@ -125,14 +126,7 @@ def pid_law(
     rate_z = 0.0
     limited = False
     if attitude_mode:
-        references[0] = math.nan
-        references[1] = math.nan
-        references[2] = math.nan
-        desired = euler_rotation(setpoint[0], setpoint[1], setpoint[2])
-        thrust = setpoint[3]
-        rate_x = setpoint[4]
-        rate_y = setpoint[5]
-        rate_z = setpoint[6]
+        desired, thrust, rate_x, rate_y, rate_z = attitude_setpoint(setpoint, references)
     else:
         references[0] = setpoint[0]
         references[1] = setpoint[1]
