@@ -77,7 +77,7 @@ from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core._jit import jit
-from quadpilot.core.dynamics import attitude_matrix, euler_rotation
+from quadpilot.core.dynamics import attitude_matrix, euler_rotation, rotate, rotate_back
 
 Rotation = tuple[float, float, float, float, float, float, float, float, float]
 """A rotation matrix, row-major, ``(r00, r01, r02, r10, r11, r12, r20, r21, r22)``."""
@@ -137,6 +137,18 @@ def attitude_error(rotation: Rotation, desired: Rotation) -> tuple[float, float,
 
 
 @jit
+def desired_rate_in_body(rotation: Rotation, desired: Rotation, rate_x: float, rate_y: float,
+                         rate_z: float) -> Vector:
+    """``Ω_r = Rᵀ R_d Ω_d``: the desired attitude's rate ``Ω_d`` (in R_d's body axes) in the
+    body frame of ``rotation``."""
+    d = desired
+    north, east, down = rotate(d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], rate_x,
+                               rate_y, rate_z)
+    r = rotation
+    return rotate_back(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], north, east, down)
+
+
+@jit
 def attitude_torques(
     state: np.ndarray, desired: Rotation, rotation: Rotation, desired_rate_x: float,
     desired_rate_y: float, desired_rate_z: float, params: np.ndarray, gains: np.ndarray,
@@ -145,13 +157,8 @@ def attitude_torques(
     about body x, y, z) with ``e_Ω = Ω − RᵀR_d Ω_d``, for the desired rate Ω_d (body of R_d)
     and Ω̇_d = 0."""
     error_x, error_y, error_z = attitude_error(rotation, desired)
-    # Ω_r = Rᵀ R_d Ω_d: the desired rate in the body frame
-    north = desired[0] * desired_rate_x + desired[1] * desired_rate_y + desired[2] * desired_rate_z
-    east = desired[3] * desired_rate_x + desired[4] * desired_rate_y + desired[5] * desired_rate_z
-    down = desired[6] * desired_rate_x + desired[7] * desired_rate_y + desired[8] * desired_rate_z
-    wanted_p = rotation[0] * north + rotation[3] * east + rotation[6] * down
-    wanted_q = rotation[1] * north + rotation[4] * east + rotation[7] * down
-    wanted_r = rotation[2] * north + rotation[5] * east + rotation[8] * down
+    wanted_p, wanted_q, wanted_r = desired_rate_in_body(rotation, desired, desired_rate_x,
+                                                        desired_rate_y, desired_rate_z)
     ixx = params[P.IXX]
     iyy = params[P.IYY]
     izz = params[P.IZZ]

@@ -40,6 +40,7 @@ from quadpilot.core.dynamics import attitude_matrix
 from quadpilot.core.geometric import (
     attitude_error,
     attitude_setpoint,
+    desired_rate_in_body,
     desired_rotation,
     limit_tilt,
     rotation_euler_angles,
@@ -172,17 +173,11 @@ def pid_law(
     references[5] = yaw_ref
     # attitude P → rate set-point (body), with R_d's own rate fed forward through Rᵀ R_d
     error_x, error_y, error_z = attitude_error(rotation, desired)
-    d = desired
-    north = d[0] * rate_x + d[1] * rate_y + d[2] * rate_z
-    east = d[3] * rate_x + d[4] * rate_y + d[5] * rate_z
-    down = d[6] * rate_x + d[7] * rate_y + d[8] * rate_z
+    fed_p, fed_q, fed_r = desired_rate_in_body(rotation, desired, rate_x, rate_y, rate_z)
     kp_attitude = gains[G.PID_ATTITUDE_KP]
-    wanted_p = (-kp_attitude * error_x
-                + rotation[0] * north + rotation[3] * east + rotation[6] * down)
-    wanted_q = (-kp_attitude * error_y
-                + rotation[1] * north + rotation[4] * east + rotation[7] * down)
-    wanted_r = (-gains[G.PID_ATTITUDE_KP_YAW] * error_z
-                + rotation[2] * north + rotation[5] * east + rotation[8] * down)
+    wanted_p = -kp_attitude * error_x + fed_p
+    wanted_q = -kp_attitude * error_y + fed_q
+    wanted_r = -gains[G.PID_ATTITUDE_KP_YAW] * error_z + fed_r
     # body-rate PID → angular acceleration → torque
     rate_limit = gains[G.PID_RATE_INTEGRAL_LIMIT]
     error_p = wanted_p - state[S.P]
