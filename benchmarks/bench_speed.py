@@ -7,7 +7,8 @@ Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at 
 flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
 way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio; a
 60 s closed-loop flight (cascade PD toward a set-point schedule), calm and in moderate turbulence
-with aerodynamics (and their ratio); batched flights of 1000 vehicles, calm and windy; the
+with aerodynamics (and their ratio), and flown on typical sensors through the EKF and the
+complementary filter (and their ratio to flying on the truth); batched flights of 1000 vehicles, calm and windy; the
 paper-square mission end
 to end through the Python guidance loop (simulated seconds per wall second) and the wall time of
 ``quadpilot fly`` from the shell, cold (empty compile cache) and warm; and the compile time of a
@@ -212,11 +213,15 @@ def main() -> None:
         kernels[f"closed loop, quaternion, {preset} controller"] = functools.partial(
             qp.fly_to, vehicle, state0, setpoints, seconds, environment=calm_air,
             controller=qp.Controller.preset(preset))
+    for estimator in ("ekf", "complementary"):  # flying on what the sensors tell
+        kernels[f"closed loop, quaternion, typical sensors + {estimator}"] = functools.partial(
+            qp.fly_to, vehicle, state0, setpoints, seconds, environment=calm_air,
+            sensors=qp.Sensors(preset="typical"), estimator=qp.Estimator(type=estimator))
     for runner in kernels.values():
         runner()  # compiled and warm
     speeds = {name: steps / best_of(repeats, runner) for name, runner in kernels.items()}
     for name, rate in speeds.items():
-        print(f"attitude kernel: {name:46s} {rate:12,.0f} steps/s")
+        print(f"attitude kernel: {name:58s} {rate:12,.0f} steps/s")
     for loop in ("open loop", "closed loop"):
         print(f"quaternion kernel / Euler kernel, {loop}, same run: "
               f"{speeds[f'{loop}, quaternion'] / speeds[f'{loop}, euler']:.2f}x")
@@ -224,6 +229,11 @@ def main() -> None:
         ratio = (speeds[f"closed loop, quaternion, {preset} controller"]
                  / speeds["closed loop, quaternion"])
         print(f"{preset} controller / paper cascade, closed loop, same run: {ratio:.2f}x")
+    for estimator in ("ekf", "complementary"):
+        ratio = (speeds[f"closed loop, quaternion, typical sensors + {estimator}"]
+                 / speeds["closed loop, quaternion"])
+        print(f"typical sensors + {estimator} / the truth, closed loop, same run: {ratio:.2f}x"
+              " (issue 13's target: the EKF at ≥ 0.4 M steps/s)")
 
     # the real air: the same flight with the preset's aerodynamics in a 5 m/s west wind with
     # moderate Dryden turbulence, against the calm, drag-free loop measured beside it

@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
     from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
     from quadpilot.mission import Mission, fly
     from quadpilot.scenario import Scenario, load_scenario
+    from quadpilot.sensors import Estimator, Sensors
     from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
     from quadpilot.vehicle import Vehicle
     from quadpilot.wind import Gust, Turbulence, Wind
@@ -42,6 +43,7 @@ _HOMES = {
     "ControlLaw": "control",
     "Controller": "control",
     "Environment": "environment",
+    "Estimator": "sensors",
     "InputError": "errors",
     "QuadpilotError": "errors",
     "Flight": "flight",
@@ -55,6 +57,7 @@ _HOMES = {
     "fly": "mission",
     "Scenario": "scenario",
     "load_scenario": "scenario",
+    "Sensors": "sensors",
     "Simulation": "simulation",
     "fly_to": "simulation",
     "hold_attitude": "simulation",
@@ -69,6 +72,7 @@ __all__ = [
     "ControlLaw",
     "Controller",
     "Environment",
+    "Estimator",
     "Flight",
     "FlightCrashed",
     "FlightDiverged",
@@ -80,6 +84,7 @@ __all__ = [
     "QuadpilotError",
     "RobustController",
     "Scenario",
+    "Sensors",
     "Simulation",
     "Turbulence",
     "Vehicle",
@@ -93,7 +98,13 @@ __all__ = [
 ]
 
 
+# modules reached as attributes (``qp.sensors.imu_at_rest``), loaded when first used
+_SUBMODULES = frozenset({"sensors"})
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f"quadpilot.{name}")
     if name not in _HOMES:
         raise AttributeError(f"module 'quadpilot' has no attribute {name!r}")
     value = getattr(importlib.import_module(f"quadpilot.{_HOMES[name]}"), name)
@@ -102,4 +113,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted({*globals(), *_HOMES})
+    return sorted({*globals(), *_HOMES, *_SUBMODULES})

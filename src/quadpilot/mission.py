@@ -107,6 +107,14 @@ class Mission:
         down to rest there or crashed it (None if the flight did not end on the ground: a hop at
         take-off is not a landing); ``wind_speed_mean_mps`` and ``wind_speed_max_mps`` are
         the mean and the largest speed of the air met, over every step (0 in still air).
+
+        With an estimator (``estimator.type`` ekf or complementary), over every step:
+        ``estimation_rms_position_m``, ``estimation_rms_horizontal_m`` and
+        ``estimation_rms_attitude_deg``, the RMS errors of what the controller flew on;
+        ``estimation_nees_mean``, the EKF's mean NEES of position, velocity and attitude (9 for a
+        consistent filter; None for the complementary filter); ``gps_rms_horizontal_m``, the RMS
+        horizontal error of the GPS fixes themselves.  All None when the controller flew on the
+        truth (``gps_rms_horizontal_m`` is still given when the sensors were simulated).
         """
         flight = self.flight
         scenario = self.scenario
@@ -145,6 +153,7 @@ class Mission:
                                     if flight.aggregates.get("on_ground") == 1.0 else None),
             "wind_speed_mean_mps": _finite_or_none(flight.aggregates.get("wind_speed_mean_mps")),
             "wind_speed_max_mps": _finite_or_none(flight.aggregates.get("wind_speed_max_mps")),
+            **{name: _finite_or_none(flight.aggregates.get(name)) for name in ESTIMATION_FIELDS},
             "min_clearance_m": None,
             "detections": len(self.detections),
             "inserted_waypoints": len(self.inserted),
@@ -186,6 +195,11 @@ class Contact:
         return {"what": "ground" if self.hurdle is None else "hurdle", "hurdle": self.hurdle,
                 "time_s": self.time, "position_m": [value + 0.0 for value in self.position],
                 "speed_mps": self.speed}
+
+
+ESTIMATION_FIELDS = ("estimation_rms_position_m", "estimation_rms_horizontal_m",
+                     "estimation_rms_attitude_deg", "estimation_nees_mean",
+                     "gps_rms_horizontal_m")
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -477,7 +491,8 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     vehicle = plan.build_vehicle()
     simulation = Simulation(vehicle, state0, controller=plan.build_controller(),
                             environment=plan.environment, dt=plan.simulation.dt,
-                            log_every=plan.log_steps(), attitude_model=plan.simulation.attitude)
+                            log_every=plan.log_steps(), attitude_model=plan.simulation.attitude,
+                            sensors=plan.sensors, estimator=plan.estimator)
     # a sparse log skips steps: the clearance is measured on every step in flight
     watch = (ClearanceWatch(plan.hurdles) if plan.hurdles and plan.log_steps() > 1 else None)
     guard = BodyGuard(plan.hurdles, vehicle.contact_radius) if plan.hurdles else None
@@ -494,7 +509,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     flight: Flight | None = None
     try:
         while True:
-            position = simulation.state
+            position = simulation.estimate  # guidance sees what the estimator sees
             decision = follower.decide(simulation.time, (
                 float(position[S.X]), float(position[S.Y]), float(-position[S.Z])))
             if decision is None:
@@ -516,7 +531,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
                 _watch_block(watch, simulation)
             done += steps
             if progress is not None:
-                progress(_route_fraction(follower, simulation.state))
+                progress(_route_fraction(follower, simulation.estimate))
     except FlightCrashed as error:  # a hurdle, or the ground too fast or too tilted
         status = "crashed"
         message = str(error)

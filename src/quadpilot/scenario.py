@@ -41,6 +41,7 @@ from quadpilot.control import (
 from quadpilot.control import PRESETS as CASCADE_PRESETS
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError, describe_validation_error
+from quadpilot.sensors import Estimator, Sensors, check_rates
 from quadpilot.vehicle import DEFAULT_PRESET, Vehicle
 
 
@@ -190,6 +191,15 @@ class Scenario(_Section):
                     "(Lee et al. 2010: position {kx, kv, max_tilt}, attitude {kr, komega}, per "
                     "unit mass and inertia), which flies any attitude",
     )
+    sensors: Sensors = Field(
+        default_factory=Sensors,
+        description="what the vehicle measures: a preset name (ideal, typical) or a mapping "
+                    "{preset, imu, gps, baro, magnetometer, seed} whose sections override the "
+                    "preset's values (docs/sensors.md)")
+    estimator: Estimator = Field(
+        default_factory=Estimator,
+        description="what the controller, guidance and the avoider fly on: {type: ideal (the "
+                    "truth), ekf or complementary}")
     simulation: SimulationSettings = Field(default_factory=SimulationSettings)
 
     @field_validator("name")
@@ -252,6 +262,9 @@ class Scenario(_Section):
                 f"controller.position.max_tilt = {math.degrees(max_tilt):.4g}° allows at most "
                 f"g·tan({math.degrees(max_tilt):.4g}°) = {tilt_limited:.3g} m/s²",
                 self.guidance.acceleration))
+        for path, message, rate in check_rates(self.sensors, self.estimator,
+                                               self.simulation.dt):
+            problems.append(_error(path, message, rate))
         if self.guidance.land and not self.environment.ground:
             problems.append(_error(("guidance", "land"), "there is no ground to land on "
                                    "(environment.ground is false)", self.guidance.land))

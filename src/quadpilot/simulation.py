@@ -12,16 +12,25 @@ from numpy.typing import ArrayLike
 
 from quadpilot.aerodynamics import write_aerodynamics_params
 from quadpilot.control import ControlLaw, Controller
+from quadpilot.core import estimation as _estimation
 from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core import trajectory as T
-from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
+from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE
 from quadpilot.core.dynamics import quaternion_from_euler
 from quadpilot.core.loop import (
+    AGG_ESTIMATE_ATTITUDE2,
+    AGG_ESTIMATE_HORIZONTAL2,
+    AGG_ESTIMATE_POSITION2,
+    AGG_ESTIMATE_SAMPLES,
+    AGG_GPS_ERROR2,
+    AGG_GPS_FIXES,
     AGG_MAX_SPEED2,
     AGG_MAX_Z,
     AGG_MIN_TILT_COS,
+    AGG_NEES_COUNT,
+    AGG_NEES_SUM,
     AGG_ON_GROUND,
     AGG_SAMPLES,
     AGG_SATURATED,
@@ -32,6 +41,7 @@ from quadpilot.core.loop import (
     AGG_WIND_SAMPLES,
     AGG_WIND_SPEED_MAX,
     AGG_WIND_SPEED_SUM,
+    control_seen,
     fly_closed_loop,
     fly_open_loop,
     new_aggregates,
@@ -41,6 +51,8 @@ from quadpilot.core.wind import AIR_SIZE
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError
 from quadpilot.flight import Flight, FlightCrashed, FlightDiverged, flight_diverged, ground_crash
+from quadpilot.sensors import Estimator, Sensors, senses
+from quadpilot.sensors import write_params as write_sensor_params
 from quadpilot.vehicle import Vehicle
 
 Attitude = Literal["quaternion", "euler"]
@@ -52,10 +64,13 @@ ATTITUDES: tuple[Attitude, ...] = ("quaternion", "euler")
 
 
 def pack_params(vehicle: Vehicle, environment: Environment, seed: int | None = None,
-                attitude_model: Attitude = "quaternion") -> np.ndarray:
+                attitude_model: Attitude = "quaternion", sensors: Sensors | None = None,
+                estimator: Estimator | None = None) -> np.ndarray:
     """The flat parameter vector the kernels read (layout in :mod:`quadpilot.core.params`);
-    ``seed`` keys the turbulence when the environment's wind does not set its own;
-    ``attitude_model`` chooses the attitude kernel (:data:`Attitude`)."""
+    ``seed`` keys the turbulence when the environment's wind does not set its own, and the
+    sensors' noise when they do not; ``attitude_model`` chooses the attitude kernel
+    (:data:`Attitude`); ``sensors`` and ``estimator`` what the controller flies on (none: the
+    truth)."""
     if attitude_model not in ATTITUDES:
         raise InputError(
             f"attitude_model must be 'quaternion' or 'euler', got {attitude_model!r}")
@@ -85,6 +100,7 @@ def pack_params(vehicle: Vehicle, environment: Environment, seed: int | None = N
     write_aerodynamics_params(vehicle.aerodynamics, params)
     if environment.wind is not None:
         environment.wind.write_params(params, seed)
+    write_sensor_params(params, sensors, estimator, seed)
     return params
 
 
@@ -307,6 +323,27 @@ def flight_channels(references: np.ndarray, inputs: np.ndarray, rotor_commands: 
     }
 
 
+def estimation_aggregates(aggregates: np.ndarray) -> dict[str, float]:
+    """The estimator's figures over every step (NaN where there is none): the RMS of its
+    position, horizontal and attitude errors, its mean NEES (position, velocity and attitude,
+    9 degrees of freedom) and the RMS horizontal error of the GPS fixes themselves."""
+    seen = float(aggregates[AGG_ESTIMATE_SAMPLES])
+    nees = float(aggregates[AGG_NEES_COUNT])
+    fixes = float(aggregates[AGG_GPS_FIXES])
+
+    def rms(total: float, count: float) -> float:
+        return math.sqrt(total / count) if count else math.nan
+
+    return {
+        "estimation_rms_position_m": rms(float(aggregates[AGG_ESTIMATE_POSITION2]), seen),
+        "estimation_rms_horizontal_m": rms(float(aggregates[AGG_ESTIMATE_HORIZONTAL2]), seen),
+        "estimation_rms_attitude_deg": math.degrees(
+            rms(float(aggregates[AGG_ESTIMATE_ATTITUDE2]), seen)),
+        "estimation_nees_mean": float(aggregates[AGG_NEES_SUM]) / nees if nees else math.nan,
+        "gps_rms_horizontal_m": rms(float(aggregates[AGG_GPS_ERROR2]), fixes),
+    }
+
+
 def flight_aggregates(aggregates: np.ndarray, dt: float) -> dict[str, float]:
     """The kernel's running aggregates (:mod:`quadpilot.core.loop`) as figures over every step
     (of ``dt`` s) of a flight, logged or not: ``samples`` (states seen, the start and the end
@@ -316,7 +353,7 @@ def flight_aggregates(aggregates: np.ndarray, dt: float) -> dict[str, float]:
     ``wind_speed_mean_mps`` and ``wind_speed_max_mps`` (the air's speed met, 0 in still air);
     ``touchdowns`` (times it came down onto the ground), ``touchdown_speed_mps`` (the speed of
     the last, NaN if none) and ``touchdown_time_s``; ``on_ground`` (1 if the ground holds it at
-    the end, else 0)."""
+    the end, else 0); and the estimator's figures (:func:`estimation_aggregates`)."""
     samples = float(aggregates[AGG_SAMPLES])
     winds = float(aggregates[AGG_WIND_SAMPLES])
     world = {
@@ -326,6 +363,7 @@ def flight_aggregates(aggregates: np.ndarray, dt: float) -> dict[str, float]:
         "touchdown_speed_mps": float(aggregates[AGG_TOUCHDOWN_SPEED]),
         "touchdown_time_s": float(aggregates[AGG_TOUCHDOWN_STEP]) * dt,
         "on_ground": float(aggregates[AGG_ON_GROUND]),
+        **estimation_aggregates(aggregates),
     }
     if samples == 0.0:
         return {"samples": 0.0, "saturated_samples": 0.0, "saturated_fraction": 0.0,
@@ -351,6 +389,7 @@ class SimulationCheckpoint:
     steps: int
     memory: np.ndarray
     air: np.ndarray
+    sensing: np.ndarray
     aggregates: np.ndarray
     rows: int
     last: tuple[np.ndarray, int] | None
@@ -390,6 +429,8 @@ class Simulation:
         ideal: bool = False,
         log_every: int = 1,
         attitude_model: Attitude = "quaternion",
+        sensors: Sensors | None = None,
+        estimator: Estimator | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
@@ -406,7 +447,15 @@ class Simulation:
         except ValueError as error:
             raise InputError(str(error)) from None
         self.attitude_model = attitude_model
-        self._params = pack_params(vehicle, self.environment, attitude_model=attitude_model)
+        self.sensors = sensors
+        self.estimator = estimator
+        self._params = pack_params(vehicle, self.environment, attitude_model=attitude_model,
+                                   sensors=sensors, estimator=estimator)
+        self._sensed = senses(sensors, estimator)
+        # the sensors' and estimator's memory (nothing is sensed: no memory, no log columns)
+        self._sensing = np.zeros(_estimation.MEMORY_SIZE if self._sensed else 0)
+        self._estimate_columns = len(_estimation.ESTIMATE_COLUMNS) if self._sensed else 0
+        self._sample_columns = len(_estimation.SAMPLE_COLUMNS) if self._sensed else 0
         self._current = kernel_state(vehicle, self.environment, state0,
                                      attitude_model)  # not logged yet
         self._steps = 0  # steps flown: self._current is the state at this step
@@ -419,6 +468,8 @@ class Simulation:
         self._rotor_commands: np.ndarray
         self._saturated: np.ndarray
         self._winds: np.ndarray
+        self._estimates: np.ndarray
+        self._samples: np.ndarray
         self._capacity = 0
         self._rows = 0  # logged rows
         self._grow(1024)
@@ -446,6 +497,9 @@ class Simulation:
         self._rotor_commands = grown(None if first else self._rotor_commands, (capacity, 4))
         self._saturated = grown(None if first else self._saturated, (capacity,))
         self._winds = grown(None if first else self._winds, (capacity, 3))
+        self._estimates = grown(None if first else self._estimates,
+                                (capacity, self._estimate_columns))
+        self._samples = grown(None if first else self._samples, (capacity, self._sample_columns))
         self._capacity = capacity
 
     @property
@@ -469,6 +523,18 @@ class Simulation:
         return np.array(self._current[: S.RIGID_BODY_SIZE])
 
     @property
+    def estimate(self) -> np.ndarray:
+        """The 12-entry state the controller flies on (a copy): the estimator's latest estimate,
+        or the true state when the estimator is ideal or nothing is sensed.  Guidance and the
+        avoider see this."""
+        if not self._sensed or self._params[P.ESTIMATOR] == P.ESTIMATOR_IDEAL or not (
+                self._sensing[_estimation.STARTED]):
+            return self.state
+        seen = np.empty(S.SIZE)
+        _estimation.estimated_state(self._current, self._params, self._sensing.copy(), seen)
+        return seen[: S.RIGID_BODY_SIZE]
+
+    @property
     def on_ground(self) -> bool:
         """Whether the ground holds the vehicle at the current state."""
         return bool(self._aggregates[AGG_ON_GROUND])
@@ -478,8 +544,8 @@ class Simulation:
         exactly (bit for bit: the turbulence is keyed by the step, not drawn from a shared
         stream)."""
         return SimulationCheckpoint(self._current.copy(), self._steps, self._memory.copy(),
-                                    self._air.copy(), self._aggregates.copy(), self._rows,
-                                    self._last)
+                                    self._air.copy(), self._sensing.copy(),
+                                    self._aggregates.copy(), self._rows, self._last)
 
     def restore(self, checkpoint: SimulationCheckpoint) -> None:
         """Go back to ``checkpoint`` (taken from this simulation): the log loses the rows written
@@ -488,6 +554,7 @@ class Simulation:
         self._steps = checkpoint.steps
         self._memory = checkpoint.memory.copy()
         self._air = checkpoint.air.copy()
+        self._sensing = checkpoint.sensing.copy()
         self._aggregates = checkpoint.aggregates.copy()
         self._rows = checkpoint.rows
         self._last = checkpoint.last
@@ -639,10 +706,11 @@ class Simulation:
         final = np.empty(S.SIZE)
         done, status, logged = fly_closed_loop(
             self._current, rows, kernel_mode, self.dt, self._params, self._gains, self._memory,
-            self._air, n_steps, every, self._steps % every, self._states[first:],
+            self._air, self._sensing, n_steps, every, self._steps % every, self._states[first:],
             self._references[first:], self._inputs[first:], self._rotor_commands[first:],
-            self._saturated[first:], self._winds[first:],
-            np.empty((0, 3)) if track is None else track, self._aggregates, final,
+            self._saturated[first:], self._winds[first:], self._estimates[first:],
+            self._samples[first:], np.empty((0, 3)) if track is None else track,
+            self._aggregates, final,
         )
         self._rows = first + logged
         if track is not None:
@@ -692,6 +760,8 @@ class Simulation:
         rotor_commands = kept(self._rotor_commands)
         saturated = kept(self._saturated)
         winds = kept(self._winds)
+        estimates = kept(self._estimates)
+        samples = kept(self._samples)
         aggregates = self._aggregates.copy()
         if complete:
             rigid_body[-1] = self._current[: S.RIGID_BODY_SIZE]
@@ -699,21 +769,29 @@ class Simulation:
             quaternion[-1] = self._current[S.QUATERNION :]
             if self._last is not None:
                 setpoint, mode = self._last
-                saturated[-1] = control(
+                saturated[-1] = control_seen(
                     self._current, setpoint, mode, self._params, self._gains,
-                    self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1],
+                    self._memory.copy(), self._sensing.copy(), self.dt, references[-1],
+                    inputs[-1], rotor_commands[-1], estimates[-1], samples[-1], aggregates,
                 )
             else:  # nothing has been commanded yet
                 references[-1] = math.nan
                 inputs[-1] = math.nan
                 rotor_commands[-1] = math.nan
                 saturated[-1] = 0.0
+                estimates[-1] = math.nan
+                samples[-1] = math.nan
             winds[-1] = aggregates[AGG_WIND_NORTH : AGG_WIND_NORTH + 3]  # held over the last step
             note_sample(self._current, bool(saturated[-1]), aggregates)
         # rows every log_every steps, and the last good step before a crash off that grid
         t = np.minimum(np.arange(rows) * self.log_every, max(self._steps - 1, 0)) * self.dt
         t[-1] = self._steps * self.dt  # the last row is the last step, on the grid or not
         channels = flight_channels(references, inputs, rotor_commands, saturated, winds)
+        if self._sensed:
+            channels.update({name: estimates[:, k]
+                             for k, name in enumerate(_estimation.ESTIMATE_COLUMNS)})
+            channels.update({name: samples[:, k]
+                             for k, name in enumerate(_estimation.SAMPLE_COLUMNS)})
         return Flight(
             t=t,
             states=rigid_body,
@@ -744,15 +822,18 @@ def fly_to(
     dt: float = 0.001,
     ideal: bool = False,
     attitude_model: Attitude = "quaternion",
+    sensors: Sensors | None = None,
+    estimator: Estimator | None = None,
 ) -> Flight:
     """Fly ``controller`` (default: the vehicle's cascade) from ``state0`` toward ``setpoint`` =
     ``[x, y, altitude, yaw]`` (m, m, m above the origin, rad), or an (n_steps, 4) schedule of
-    them, for ``duration`` s.
+    them, for ``duration`` s; with ``sensors`` and ``estimator``, on what they make of it.
 
     Raises :class:`~quadpilot.flight.FlightDiverged` (with the partial log) on numerical failure.
     """
     simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
-                            dt=dt, ideal=ideal, attitude_model=attitude_model)
+                            dt=dt, ideal=ideal, attitude_model=attitude_model, sensors=sensors,
+                            estimator=estimator)
     simulation.run(setpoint, duration, mode="position")
     return simulation.flight()
 

@@ -8,7 +8,9 @@ drawn values (common random numbers: the cells are compared on the same draws). 
 sets no ``seed`` flies turbulence seeded by :func:`quadpilot.wind.run_seed` (the sweep's seed and
 k: child k of ``SeedSequence(seed)``, apart from the stream of the draws), the same in replicate k
 of every cell and different between replicates, recorded in the ``wind_seed`` column so that the
-run can be flown again alone.  A sweep without a grid has one cell, so k = i.  Every finished
+run can be flown again alone; sensors that set no ``seed`` get the same number (their streams
+are keyed apart from the wind's), in the ``sensor_seed`` column.  A sweep without a grid has one
+cell, so k = i.  Every finished
 run is appended to ``results.csv`` at once (and flushed to disk), so an interrupted
 sweep keeps every finished run, and running the same command again runs only what is missing: a
 row torn by a crash is cut off first, and results of another sweep, scenario or quadpilot version
@@ -50,7 +52,7 @@ from quadpilot._types import Number
 from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
-from quadpilot.mission import fly
+from quadpilot.mission import ESTIMATION_FIELDS, fly
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.wind import run_seed
@@ -135,7 +137,8 @@ SUMMARY_FIELDS = (
     "reached_all_waypoints", "waypoints_reached", "flight_time_s", "path_length_m",
     "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "saturated_fraction", "collided",
     "min_clearance_m", "detections", "inserted_waypoints", "reference_length_m", "path_ratio",
-    "landed", "touchdown_speed_mps", "wind_speed_mean_mps", "wind_speed_max_mps", "wall_time_s",
+    "landed", "touchdown_speed_mps", "wind_speed_mean_mps", "wind_speed_max_mps",
+    *ESTIMATION_FIELDS, "wall_time_s",
 )
 # A row's status: a flight's ("completed", "crashed", "off_track", "time_limit",
 # "no_route", "diverged"), or "invalid" for a draw no scenario accepts, or "error" for anything
@@ -221,7 +224,19 @@ def draw_run(sweep: Sweep, base: Mapping[str, Any], index: int) -> tuple[dict[st
     wind = _get_path(data, "environment.wind")
     if isinstance(wind, dict) and wind.get("seed") is None:
         wind["seed"] = run_seed(sweep.seed, replicate)
+    if isinstance(data.get("sensors"), str):  # a preset name: its noise gets a seed too
+        data["sensors"] = {"preset": data["sensors"]}
+    sensors = data.get("sensors")
+    if isinstance(sensors, dict) and sensors.get("seed") is None:
+        # the same number as the wind's: the sensors' streams are keyed apart from it
+        sensors["seed"] = run_seed(sweep.seed, replicate)
     return data, values
+
+
+def _sensor_seed(data: Mapping[str, Any]) -> Any:
+    """The sensors' noise seed a run's scenario data flies with (None: the ideal default)."""
+    sensors = data.get("sensors")
+    return sensors.get("seed") if isinstance(sensors, dict) else None
 
 
 def _wind_seed(data: Mapping[str, Any]) -> Any:
@@ -240,6 +255,7 @@ def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]
         return {**row, "status": "invalid", "error": str(error)}
     row.update(values)
     row["wind_seed"] = _wind_seed(data)
+    row["sensor_seed"] = _sensor_seed(data)
     try:
         scenario = Scenario.model_validate(data)
         summary = fly(scenario).summary()
@@ -454,6 +470,7 @@ def _lost_run(sweep: Sweep, base: Mapping[str, Any], index: int, reason: str
         data, values = draw_run(sweep, base, index)
         row.update(values)
         row["wind_seed"] = _wind_seed(data)
+        row["sensor_seed"] = _sensor_seed(data)
     return {**row, "status": "error", "error": reason}
 
 
@@ -643,7 +660,8 @@ class SweepProgress:
 
 
 def _columns(sweep: Sweep) -> list[str]:
-    return ["run", *sweep.columns(), "wind_seed", *SUMMARY_FIELDS, "status", "error"]
+    return ["run", *sweep.columns(), "wind_seed", "sensor_seed", *SUMMARY_FIELDS, "status",
+            "error"]
 
 
 def _cell(value: Any) -> str:

@@ -98,7 +98,7 @@ def _direction_cos_sin(degrees: float) -> tuple[float, float]:
 
 def write_still_air(params: np.ndarray) -> None:
     """Fill the ``WIND .. GUSTS`` entries of ``params`` with still air (no wind at all)."""
-    params[P.WIND:P.SIZE] = 0.0
+    params[P.WIND:P.SENSING] = 0.0
     params[P.WIND_REFERENCE_HEIGHT] = DEFAULT_REFERENCE_HEIGHT
     params[P.WIND_ROUGHNESS] = DEFAULT_ROUGHNESS
     params[P.FROZEN_SPEED_FLOOR] = DEFAULT_FROZEN_SPEED_FLOOR

@@ -4,9 +4,10 @@ The whole loop runs in compiled code: Python is entered once per flight or once 
 guidance steps, never once per step.  Every loop (open, closed, batched) flies the same
 per-vehicle :func:`step`: the air at the vehicle, RK4 of the dynamics with the rotor command and
 the air held over the step, then the ground.  Where the next parts plug in (ARCHITECTURE §8):
-sensors and an estimator go between the true state and :func:`control` in
-:func:`fly_closed_loop` (the controller then reads the estimate; their memories travel beside
-``memory`` and ``air``), and further controllers are further compiled functions chosen there by
+sensors and an estimator sit between the true state and :func:`control` in
+:func:`fly_closed_loop` (:mod:`quadpilot.core.estimation`: the controller then reads the
+estimate, and their memory ``sensing`` travels beside ``memory`` and ``air``), and further
+controllers are further compiled functions chosen there by
 a code in the gain vector.
 """
 
@@ -25,6 +26,7 @@ from quadpilot.core.dynamics import (
     quaternion_from_euler,
     state_ned_velocity,
 )
+from quadpilot.core.estimation import log_row, sense_and_estimate
 from quadpilot.core.trajectory import LEG_TIME, leg_setpoint
 from quadpilot.core.wind import air_velocity
 
@@ -126,7 +128,15 @@ AGG_ON_GROUND = 11  # 1 while the ground holds the vehicle, else 0
 AGG_WIND_NORTH = 12  # the air's NED velocity over the last step, m/s
 AGG_WIND_EAST = 13
 AGG_WIND_DOWN = 14
-AGG_SIZE = 15
+AGG_ESTIMATE_SAMPLES = 15  # states seen through the estimator (0: the controller saw the truth)
+AGG_ESTIMATE_POSITION2 = 16  # the sum over them of the estimate's squared position error, m²
+AGG_ESTIMATE_HORIZONTAL2 = 17  # ... of its squared horizontal error, m²
+AGG_ESTIMATE_ATTITUDE2 = 18  # ... of its squared attitude error, rad²
+AGG_NEES_SUM = 19  # the sum of the EKF's NEES, at each covariance propagation
+AGG_NEES_COUNT = 20
+AGG_GPS_FIXES = 21  # GPS fixes taken
+AGG_GPS_ERROR2 = 22  # the sum of their squared horizontal errors, m²
+AGG_SIZE = 23
 
 
 def new_aggregates() -> np.ndarray:
@@ -154,6 +164,44 @@ def note_sample(state: np.ndarray, saturated: bool, aggregates: np.ndarray) -> N
         aggregates[AGG_MAX_SPEED2] = speed2
     if state[S.Z] > aggregates[AGG_MAX_Z]:
         aggregates[AGG_MAX_Z] = state[S.Z]
+
+
+@jit
+def note_estimate(errors: tuple[float, float, float, float, float], params: np.ndarray,
+                  aggregates: np.ndarray) -> None:
+    """Count one step's estimation errors (from
+    :func:`quadpilot.core.estimation.sense_and_estimate`) into ``aggregates``."""
+    position2, horizontal2, attitude2, nees, gps_error2 = errors
+    if params[P.ESTIMATOR] != P.ESTIMATOR_IDEAL:
+        aggregates[AGG_ESTIMATE_SAMPLES] += 1.0
+        aggregates[AGG_ESTIMATE_POSITION2] += position2
+        aggregates[AGG_ESTIMATE_HORIZONTAL2] += horizontal2
+        aggregates[AGG_ESTIMATE_ATTITUDE2] += attitude2
+    if nees >= 0.0:
+        aggregates[AGG_NEES_SUM] += nees
+        aggregates[AGG_NEES_COUNT] += 1.0
+    if gps_error2 >= 0.0:
+        aggregates[AGG_GPS_FIXES] += 1.0
+        aggregates[AGG_GPS_ERROR2] += gps_error2
+
+
+@jit
+def control_seen(state: np.ndarray, setpoint: np.ndarray, mode: int, params: np.ndarray,
+                 gains: np.ndarray, memory: np.ndarray, sensing: np.ndarray, dt: float,
+                 reference: np.ndarray, inputs: np.ndarray, rotors: np.ndarray,
+                 estimate_row: np.ndarray, sample_row: np.ndarray,
+                 aggregates: np.ndarray) -> bool:
+    """What the controller does at the final ``state`` of a flight, which ends the log: with
+    sensing, the sensors are sampled and the estimate brought up to it (in ``sensing``, a copy
+    the caller may throw away), counted into ``aggregates`` and logged into ``estimate_row`` and
+    ``sample_row``, and the controller flies on it; ``memory`` is the controller's (a copy too)."""
+    if params[P.SENSING] == 0.0:
+        return control(state, setpoint, mode, params, gains, memory, reference, inputs, rotors)
+    estimated = np.empty(state.shape[0])
+    note_estimate(sense_and_estimate(state, params, sensing, dt, estimated), params, aggregates)
+    if estimate_row.shape[0] > 0:
+        log_row(estimated, params, sensing, estimate_row, sample_row)
+    return control(estimated, setpoint, mode, params, gains, memory, reference, inputs, rotors)
 
 
 @jit
@@ -305,6 +353,7 @@ def fly_closed_loop(
     gains: np.ndarray,
     memory: np.ndarray,
     air: np.ndarray,
+    sensing: np.ndarray,
     n_steps: int,
     every: int,
     phase: int,
@@ -314,6 +363,8 @@ def fly_closed_loop(
     rotor_commands: np.ndarray,
     saturated: np.ndarray,
     winds: np.ndarray,
+    estimates: np.ndarray,
+    samples: np.ndarray,
     track: np.ndarray,
     aggregates: np.ndarray,
     final: np.ndarray,
@@ -338,6 +389,11 @@ def fly_closed_loop(
     unless ``track`` has no rows, its position ``[x, y, altitude]`` written to ``track[i]``
     (``n_steps + 1`` rows, the last one the final state's).
 
+    With ``params[SENSING]`` the sensors are sampled at the start of every step and the
+    controller flies on the estimate (:func:`quadpilot.core.estimation.sense_and_estimate`, its
+    memory ``sensing``); a logged row then also gets the estimate and the latest samples in
+    ``estimates`` (rows, 16) and ``samples`` (rows, 14), unless they have no columns.
+
     Returns ``(steps_done, status, rows_logged)``.  On a status other than ``STATUS_OK`` the
     offending state (for a crash: the state at the contact) is in ``final``, the flight is good
     up to step ``steps_done - 1``, and that last good step is logged even when ``every`` would
@@ -356,6 +412,9 @@ def fly_closed_loop(
     spare_inputs = np.empty(4)
     spare_rotors = np.empty(4)
     counts = aggregates.copy()  # counted here, written back when the block ends
+    sensed = params[P.SENSING] != 0.0
+    logging_estimate = estimates.shape[1] > 0
+    estimated = np.empty(size)
     for j in range(size):
         current[j] = state0[j]
     row = 0
@@ -369,12 +428,18 @@ def fly_closed_loop(
             reference = spare_reference
             command_inputs = spare_inputs
             command_rotors = spare_rotors
+        if sensed:
+            note_estimate(sense_and_estimate(current, params, sensing, dt, estimated), params,
+                          counts)
+            seen = estimated
+        else:
+            seen = current
         if mode == LEG_MODE:
             leg_setpoint(setpoints[0], setpoints[0, LEG_TIME] + i * dt, moving)
-            flag = control(current, moving, POSITION_MODE, params, gains, memory, reference,
+            flag = control(seen, moving, POSITION_MODE, params, gains, memory, reference,
                            command_inputs, command_rotors)
         else:
-            flag = control(current, setpoints[0] if constant else setpoints[i], mode, params,
+            flag = control(seen, setpoints[0] if constant else setpoints[i], mode, params,
                            gains, memory, reference, command_inputs, command_rotors)
         note_sample(current, flag, counts)
         if tracking:
@@ -385,6 +450,8 @@ def fly_closed_loop(
             for j in range(size):
                 states[row, j] = current[j]
             saturated[row] = flag
+            if logging_estimate:
+                log_row(estimated, params, sensing, estimates[row], samples[row])
             row += 1
         phase += 1
         if phase == every:
@@ -414,6 +481,8 @@ def fly_closed_loop(
                 winds[row, 1] = east
                 winds[row, 2] = down
                 saturated[row] = flag
+                if logging_estimate:
+                    log_row(estimated, params, sensing, estimates[row], samples[row])
                 row += 1
             aggregates[:] = counts
             return i + 1, status, row

@@ -63,7 +63,42 @@ GUSTS = 45  # GUST_COUNT rows of GUST_SIZE: [start s, duration s, north, east, d
 GUST_SIZE = 5
 MAX_GUSTS = 16
 
-SIZE = GUSTS + GUST_SIZE * MAX_GUSTS
+
+# Sensors and the estimator (ARCHITECTURE §7, quadpilot.core.sensors): nothing below is read when
+# SENSING is 0 (the controller reads the true state and nothing is sampled)
+SENSING = GUSTS + GUST_SIZE * MAX_GUSTS  # 1 = the sensors are sampled every step
+ESTIMATOR = SENSING + 1  # ESTIMATOR_IDEAL, ESTIMATOR_EKF or ESTIMATOR_COMPLEMENTARY
+SENSOR_SEED_HIGH = SENSING + 2  # the sensors' 64-bit key, as two exact 32-bit halves
+SENSOR_SEED_LOW = SENSING + 3
+IMU_RATE = SENSING + 4  # Hz, 0 = every step
+GYRO_NOISE_DENSITY = SENSING + 5  # rad/s/√Hz
+ACCEL_NOISE_DENSITY = SENSING + 6  # m/s²/√Hz
+GYRO_BIAS_RANDOM_WALK = SENSING + 7  # rad/s²/√Hz
+ACCEL_BIAS_RANDOM_WALK = SENSING + 8  # m/s³/√Hz
+GYRO_INITIAL_BIAS = SENSING + 9  # rad/s, 1σ per axis
+ACCEL_INITIAL_BIAS = SENSING + 10  # m/s², 1σ per axis
+GPS_RATE = SENSING + 11  # Hz
+GPS_HORIZONTAL_NOISE = SENSING + 12  # m, 1σ per axis
+GPS_VERTICAL_NOISE = SENSING + 13  # m, 1σ
+GPS_VELOCITY_NOISE = SENSING + 14  # m/s, 1σ per axis
+GPS_CORRELATION_TIME = SENSING + 15  # s, 0 = white position error
+GPS_DELAY = SENSING + 16  # s
+BARO_RATE = SENSING + 17  # Hz
+BARO_NOISE = SENSING + 18  # m, 1σ
+BARO_DRIFT = SENSING + 19  # m/√s
+MAGNETOMETER_RATE = SENSING + 20  # Hz
+MAGNETOMETER_NOISE = SENSING + 21  # rad, 1σ
+COVARIANCE_PERIOD = SENSING + 22  # s: the EKF propagates its covariance this often
+INITIAL_ATTITUDE_ERROR = SENSING + 23  # rad: roll, pitch and yaw the estimate starts off by
+GPS_OUTAGE_COUNT = SENSING + 26  # outages in the table below
+GPS_OUTAGES = SENSING + 27  # GPS_OUTAGE_COUNT rows of [start s, end s]
+MAX_GPS_OUTAGES = 16
+
+SIZE = GPS_OUTAGES + 2 * MAX_GPS_OUTAGES
+
+ESTIMATOR_IDEAL = 0.0
+ESTIMATOR_EKF = 1.0
+ESTIMATOR_COMPLEMENTARY = 2.0
 
 ATTITUDE_QUATERNION = 0.0
 ATTITUDE_EULER = 1.0
