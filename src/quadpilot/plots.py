@@ -332,13 +332,170 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
+# the channels a flight flown with an estimator carries (see plot_estimation)
+ESTIMATE_CHANNEL = "x_est"
+GPS_CHANNELS = ("gps_x", "gps_y", "gps_altitude")
+ESTIMATOR_NAMES = {"ekf": "EKF", "complementary": "complementary filter"}
+
+
+def _estimate_label(mission: Mission) -> str:
+    """What the estimate is called on a figure: ``"EKF estimate"``, ``"complementary filter
+    estimate"`` or, when the scenario names no estimator, ``"estimate"``."""
+    estimator = getattr(mission.scenario, "estimator", None)
+    kind = getattr(estimator, "type", None)
+    if kind is None and isinstance(estimator, Mapping):
+        kind = estimator.get("type")
+    if not kind:
+        return "estimate"
+    return f"{ESTIMATOR_NAMES.get(str(kind), str(kind))} estimate"
+
+
+def _channel_or_nan(flight: Any, name: str) -> np.ndarray:
+    """A channel of ``flight``, or NaN throughout when it was not logged."""
+    values = flight.channels.get(name)
+    return np.full(len(flight), np.nan) if values is None else np.asarray(values, dtype=float)
+
+
+def _gps_fixes(flight: Any) -> np.ndarray | None:
+    """The rows of the log at which a new GPS fix arrived, as an index array: the GPS columns
+    hold the latest fix between fixes and are NaN before the first one, so a fix is a row with
+    finite GPS values different from the row before.  None when no GPS was logged."""
+    if not all(name in flight.channels for name in GPS_CHANNELS):
+        return None
+    gps = np.column_stack([flight.channels[name] for name in GPS_CHANNELS])
+    finite = np.all(np.isfinite(gps), axis=1)
+    new = np.ones(len(flight), dtype=bool)
+    new[1:] = np.any(gps[1:] != gps[:-1], axis=1)  # NaN before: a change
+    return np.flatnonzero(finite & new)
+
+
+def _unwrapped(angle: np.ndarray) -> np.ndarray:
+    """``angle`` (rad) without its jumps of 2π, NaN kept where it is NaN (and not carried on)."""
+    out = np.full(angle.shape, np.nan)
+    finite = np.isfinite(angle)
+    out[finite] = np.unwrap(angle[finite])
+    return out
+
+
+def _near(angle: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``angle`` (rad) moved by whole turns to within ±π of ``reference``."""
+    return np.asarray(reference + (angle - reference + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+def _rms(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.sqrt(np.mean(finite**2))) if finite.size else math.nan
+
+
+def plot_estimation(mission: Mission, path: str | os.PathLike[str]) -> Path:
+    """The estimate against the truth over time: x, y and altitude (m) on the left with the GPS
+    fixes as dots, roll, pitch and yaw (deg) on the right; the truth solid, the estimate dashed.
+    The yaw is unwrapped, and its estimate drawn on the turn nearest the truth, so that neither
+    jumps at ±180°."""
+    plt = _pyplot()
+    flight = mission.flight
+    t = flight.t
+    label = _estimate_label(mission)
+    figure, panels = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True, layout="constrained")
+    fixes = _gps_fixes(flight)
+    positions = (("x", "x (north) [m]", "gps_x"), ("y", "y (east) [m]", "gps_y"),
+                 ("altitude", "altitude [m]", "gps_altitude"))
+    for axes, (name, ylabel, gps) in zip(panels[:, 0], positions, strict=True):
+        axes.plot(t, flight.column(name), "tab:blue", lw=1.4, label="truth")
+        axes.plot(t, flight.column(f"{name}_est"), "tab:orange", lw=1.2, ls="--", label=label)
+        if fixes is not None and fixes.size:
+            axes.plot(t[fixes], flight.channels[gps][fixes], ".", color="0.35", ms=2.5,
+                      label="GPS fixes")
+        axes.set_ylabel(ylabel)
+    yaw = _unwrapped(flight.column("yaw"))
+    angles = ((flight.column("roll"), flight.column("roll_est"), "roll [deg]"),
+              (flight.column("pitch"), flight.column("pitch_est"), "pitch [deg]"),
+              (yaw, _near(flight.column("yaw_est"), yaw), "yaw [deg]"))
+    for axes, (truth, estimate, ylabel) in zip(panels[:, 1], angles, strict=True):
+        axes.plot(t, np.degrees(truth), "tab:blue", lw=1.4, label="truth")
+        axes.plot(t, np.degrees(estimate), "tab:orange", lw=1.2, ls="--", label=label)
+        axes.set_ylabel(ylabel)
+    for axes in panels.flat:
+        axes.grid(alpha=0.3)
+    for axes in panels[-1]:
+        axes.set_xlabel("time [s]")
+    # one legend for all six panels, below them: it covers no data
+    handles, labels = panels[0, 0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside lower center", ncol=len(handles),
+                  fontsize="small", markerscale=3)
+    figure.suptitle(f"{mission.scenario.name}: {label} against truth")
+    return save_figure(figure, path)
+
+
+def plot_estimation_error(mission: Mission, path: str | os.PathLike[str]) -> Path:
+    """The horizontal error of the estimate: x_est − x and y_est − y with the filter's own ±3σ
+    shaded (none when it reports no covariance, said in the title), and the horizontal error
+    √(ex² + ey²) against that of the GPS fixes themselves, √((gps_x − x)² + (gps_y − y)²) at
+    each fix, with the RMS of both."""
+    plt = _pyplot()
+    flight = mission.flight
+    t = flight.t
+    label = _estimate_label(mission)
+    figure, panels = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True, layout="constrained")
+    errors: dict[str, np.ndarray] = {}
+    no_band: list[str] = []
+    for axes, name, across in zip(panels[:2], ("x", "y"), ("north", "east"), strict=True):
+        error = flight.column(f"{name}_est") - flight.column(name)
+        errors[name] = error
+        axes.plot(t, error, "tab:blue", lw=1.0, label=f"{name}_est − {name}")
+        sigma = _channel_or_nan(flight, f"{name}_std")
+        if np.any(np.isfinite(sigma)):
+            bound = 3.0 * sigma
+            shown = np.isfinite(bound) & np.isfinite(error)
+            inside = (f" ({100.0 * np.mean(np.abs(error[shown]) <= bound[shown]):.1f} % inside)"
+                      if shown.any() else "")
+            axes.fill_between(t, -bound, bound, where=np.isfinite(bound), color="tab:orange",
+                              alpha=0.2, lw=0, label=f"±3σ{inside}")
+            # a filter that starts unsure has a wide band at first: the scale follows the error
+            # and most of the band, not its first seconds
+            finite_error = np.abs(error[np.isfinite(error)])
+            reach = max(float(finite_error.max()) if finite_error.size else 0.0,
+                        float(np.nanpercentile(bound, 90)))
+            if reach > 0.0:
+                axes.set_ylim(-1.1 * reach, 1.1 * reach)
+        else:
+            no_band.append(f"{name}_std")
+        axes.axhline(0.0, color="0.4", lw=0.7)
+        axes.set_ylabel(f"{name} ({across}) error [m]")
+    horizontal = np.hypot(errors["x"], errors["y"])
+    bottom = panels[2]
+    bottom.plot(t, horizontal, "tab:blue", lw=1.0,
+                label=f"{label}, RMS {_rms(horizontal):.3g} m")
+    fixes = _gps_fixes(flight)
+    if fixes is not None and fixes.size:
+        gps = np.hypot(flight.channels["gps_x"][fixes] - flight.column("x")[fixes],
+                       flight.channels["gps_y"][fixes] - flight.column("y")[fixes])
+        bottom.plot(t[fixes], gps, ".", color="0.35", ms=3,
+                    label=f"GPS fixes, RMS {_rms(gps):.3g} m")
+    bottom.set_ylabel("horizontal error [m]")
+    bottom.set_ylim(bottom=0.0)
+    bottom.set_xlabel("time [s]")
+    for axes in panels:
+        axes.grid(alpha=0.3)
+        # beside the panel, not over the data
+        axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
+                    markerscale=2)
+    title = f"{mission.scenario.name}: horizontal error of the {label}"
+    if no_band:
+        title += (f"\nno 3σ band: {' and '.join(no_band)} NaN throughout "
+                  "(the filter reports no covariance)")
+    figure.suptitle(title)
+    return save_figure(figure, path)
+
+
 MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
 
 
 def mission_figures(mission: Mission, folder: str | os.PathLike[str],
                     failures: list[str] | None = None) -> list[Path]:
     """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
-    and avoidance.png (Fig. 10) when the scenario has hurdles.
+    avoidance.png (Fig. 10) when the scenario has hurdles, and estimation.png and
+    estimation_error.png when the flight was flown with an estimator (it has ``x_est``).
 
     With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
     RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
@@ -347,6 +504,9 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     draws = [(name, draw, thin) for name, draw in MISSION_FIGURES.items()]
     if mission.scenario.hurdles:  # drawn from the whole log: the detections are in it
         draws.append(("avoidance.png", plot_avoidance, mission))
+    if ESTIMATE_CHANNEL in mission.flight.channels:  # flown with an estimator
+        draws += [("estimation.png", plot_estimation, thin),
+                  ("estimation_error.png", plot_estimation_error, thin)]
     paths = []
     for name, draw, source in draws:
         try:
