@@ -35,7 +35,9 @@ from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
 from quadpilot.io import require_parquet, staged_directory, write_json
 from quadpilot.mission import FlightInterrupted, Mission
 from quadpilot.mission import fly as fly_mission
-from quadpilot.scenario import built_in_scenarios, load_scenario, scenario_schema
+from quadpilot.scenario import Scenario, built_in_scenarios, load_scenario, scenario_schema
+from quadpilot.sensors import ESTIMATOR_TYPES
+from quadpilot.sensors import PRESETS as SENSOR_PRESETS
 from quadpilot.simulation import ATTITUDES, open_loop
 from quadpilot.vehicle import DEFAULT_PRESET, PRESETS, Vehicle
 
@@ -376,12 +378,45 @@ def step(
 
 
 DEFAULT_SCENARIO = "paper-hurdle"
+SensorsOption = Annotated[
+    str | None,
+    typer.Option("--sensors", metavar="PRESET",
+                 help="Fly on these sensors instead of the scenario's: ideal or typical "
+                      "(docs/sensors.md); the scenario's sensors.seed is kept."),
+]
+EstimatorOption = Annotated[
+    str | None,
+    typer.Option("--estimator", metavar="TYPE",
+                 help="What the controller, guidance and the avoider fly on instead of the "
+                      "scenario's estimator.type: ideal (the truth), ekf or complementary."),
+]
+
+
+def _with_sensing(plan: Scenario, sensors: str | None, estimator: str | None) -> Scenario:
+    """``plan`` with the --sensors preset and the --estimator type, if given; a bad value is an
+    InputError naming the flag."""
+    if sensors is None and estimator is None:
+        return plan
+    data = plan.model_dump(mode="json")
+    if sensors is not None:
+        if sensors not in SENSOR_PRESETS:
+            raise InputError(f"--sensors: must be {' or '.join(map(repr, SENSOR_PRESETS))}, "
+                             f"not {sensors!r}")
+        data["sensors"] = {"preset": sensors, "seed": plan.sensors.seed}
+    if estimator is not None:
+        if estimator not in ESTIMATOR_TYPES:
+            raise InputError(f"--estimator: must be "
+                             f"{', '.join(map(repr, ESTIMATOR_TYPES[:-1]))} or "
+                             f"{ESTIMATOR_TYPES[-1]!r}, not {estimator!r}")
+        data["estimator"] = {**data["estimator"], "type": estimator}
+    return Scenario.model_validate(data)
 
 
 @app.command(help=(
     "Fly a scenario from take-off to its last waypoint, around its hurdles, and write "
     "flight.csv, summary.json and the figures (track.png in the style of the paper's Fig. 9, "
-    "time.png, track3d.png, and avoidance.png, Fig. 10, when there are hurdles). "
+    "time.png, track3d.png, avoidance.png, Fig. 10, when there are hurdles, and with an "
+    "estimator estimation.png and estimation_error.png). "
     "SCENARIO is a built-in name (see `quadpilot scenarios`) or a YAML file. An existing, "
     "non-empty output folder is refused unless --force replaces it whole. Exit code 0 when every "
     "waypoint was reached with the track clear of the hurdles and within "
@@ -401,6 +436,8 @@ def fly(
     parquet: Annotated[
         bool, typer.Option(help="Also write flight.parquet (needs quadpilot[parquet]).")
     ] = False,
+    sensors: SensorsOption = None,
+    estimator: EstimatorOption = None,
 ) -> None:
     """The ``fly`` command (help above)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -408,7 +445,7 @@ def fly(
     with _bad_input_is_one_line(scenario):
         if parquet:
             require_parquet()
-        plan = load_scenario(scenario)
+        plan = _with_sensing(load_scenario(scenario), sensors, estimator)
         folder_path = out if out is not None else Path("quadpilot-out") / plan.name
         with staged_directory(folder_path, force=force) as folder:
             with Progress(TextColumn("{task.description}"), BarColumn(),
@@ -437,8 +474,11 @@ def fly(
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
                 "collided", "landed", "touchdown_speed_mps", "wind_speed_mean_mps",
                 "wind_speed_max_mps", "detections", "inserted_waypoints", "path_ratio",
-                "wall_time_s"):
+                "estimation_rms_horizontal_m", "estimation_rms_attitude_deg",
+                "estimation_nees_mean", "gps_rms_horizontal_m", "wall_time_s"):
         value = summary[key]
+        if key.startswith(("estimation_", "gps_")) and value is None:
+            continue  # flown on the truth
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         if key == "waypoints_reached":
             shown = f"{value} of {summary['waypoints']}"

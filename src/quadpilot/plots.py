@@ -369,6 +369,12 @@ def _gps_fixes(flight: Any) -> np.ndarray | None:
     return np.flatnonzero(finite & new)
 
 
+def _gps_delay(mission: Mission) -> float:
+    """The GPS's delay, s: a fix logged at t was taken at t − delay."""
+    sensors = getattr(mission.scenario, "sensors", None)
+    return float(getattr(getattr(sensors, "gps", None), "delay", 0.0) or 0.0)
+
+
 def _unwrapped(angle: np.ndarray) -> np.ndarray:
     """``angle`` (rad) without its jumps of 2π, NaN kept where it is NaN (and not carried on)."""
     out = np.full(angle.shape, np.nan)
@@ -403,9 +409,9 @@ def plot_estimation(mission: Mission, path: str | os.PathLike[str]) -> Path:
     for axes, (name, ylabel, gps) in zip(panels[:, 0], positions, strict=True):
         axes.plot(t, flight.column(name), "tab:blue", lw=1.4, label="truth")
         axes.plot(t, flight.column(f"{name}_est"), "tab:orange", lw=1.2, ls="--", label=label)
-        if fixes is not None and fixes.size:
-            axes.plot(t[fixes], flight.channels[gps][fixes], ".", color="0.35", ms=2.5,
-                      label="GPS fixes")
+        if fixes is not None and fixes.size:  # drawn when taken, not when they arrived
+            axes.plot(t[fixes] - _gps_delay(mission), flight.channels[gps][fixes], ".",
+                      color="0.35", ms=2.5, label="GPS fixes")
         axes.set_ylabel(ylabel)
     yaw = _unwrapped(flight.column("yaw"))
     angles = ((flight.column("roll"), flight.column("roll_est"), "roll [deg]"),
@@ -431,7 +437,8 @@ def plot_estimation_error(mission: Mission, path: str | os.PathLike[str]) -> Pat
     """The horizontal error of the estimate: x_est − x and y_est − y with the filter's own ±3σ
     shaded (none when it reports no covariance, said in the title), and the horizontal error
     √(ex² + ey²) against that of the GPS fixes themselves, √((gps_x − x)² + (gps_y − y)²) at
-    each fix, with the RMS of both."""
+    the time each fix was taken (its delay before it is logged taken off), with the RMS of
+    both."""
     plt = _pyplot()
     flight = mission.flight
     t = flight.t
@@ -467,10 +474,11 @@ def plot_estimation_error(mission: Mission, path: str | os.PathLike[str]) -> Pat
     bottom.plot(t, horizontal, "tab:blue", lw=1.0,
                 label=f"{label}, RMS {_rms(horizontal):.3g} m")
     fixes = _gps_fixes(flight)
-    if fixes is not None and fixes.size:
-        gps = np.hypot(flight.channels["gps_x"][fixes] - flight.column("x")[fixes],
-                       flight.channels["gps_y"][fixes] - flight.column("y")[fixes])
-        bottom.plot(t[fixes], gps, ".", color="0.35", ms=3,
+    if fixes is not None and fixes.size:  # each fix against the truth when it was taken
+        taken = t[fixes] - _gps_delay(mission)
+        gps = np.hypot(flight.channels["gps_x"][fixes] - np.interp(taken, t, flight.column("x")),
+                       flight.channels["gps_y"][fixes] - np.interp(taken, t, flight.column("y")))
+        bottom.plot(taken, gps, ".", color="0.35", ms=3,
                     label=f"GPS fixes, RMS {_rms(gps):.3g} m")
     bottom.set_ylabel("horizontal error [m]")
     bottom.set_ylim(bottom=0.0)

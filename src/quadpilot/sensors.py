@@ -26,6 +26,7 @@ from quadpilot.wind import SEED_LIMIT, Seed
 
 SensorPreset = Literal["ideal", "typical"]
 EstimatorType = Literal["ideal", "ekf", "complementary"]
+ESTIMATOR_TYPES: tuple[EstimatorType, ...] = ("ideal", "ekf", "complementary")
 DEGREE = math.pi / 180.0
 MAX_GPS_DELAY_FIXES = _sensors.MAX_QUEUE - 2  # fixes that may wait in the queue at once
 
@@ -209,14 +210,20 @@ class Sensors(_Model):
         return max(rates, key=lambda item: item[1]) if rates else None
 
 
+def _three_angles(value: Any) -> Any:
+    if isinstance(value, list | tuple) and len(value) != 3:
+        raise ValueError(f"expected [roll, pitch, yaw] in degrees, 3 numbers, got {len(value)}")
+    return value
+
+
 class Estimator(_Model):
     """What the controller, guidance and the avoider fly on: the true state (``ideal``), an
     error-state EKF, or a complementary filter (docs/sensors.md)."""
 
     type: EstimatorType = Field(default="ideal", description="ideal, ekf or complementary")
     initial_attitude_error: Annotated[
-        tuple[Number, Number, Number], Field(description="degrees: roll, pitch and yaw the "
-                                                         "estimate starts off by")
+        tuple[Number, Number, Number], BeforeValidator(_three_angles),
+        Field(description="degrees: roll, pitch and yaw the estimate starts off by"),
     ] = (0.0, 0.0, 0.0)
     covariance_rate: Positive = Field(
         default=100.0, description="how often the EKF propagates its covariance, Hz")

@@ -15,7 +15,7 @@ error in NED: ``R_true = exp([δθ]×)·R̂``), ``δb_g, δb_a, δb_baro, δe_gp
 - Covariance, every ``COVARIANCE_PERIOD`` (and before each update) over the time T since the
   last: ``P ← Φ P Φᵀ + Q`` with ``Φ = I + F·T`` and ``δṗ = δv``,
   ``δv̇ = −[R̂f]× δθ − R̂ δb_a``, ``δθ̇ = −R̂ δb_g``, biases and drift random walks, and the GPS
-  error decaying exactly, ``exp(−T/τ)``.  Q holds the IMU's noise densities and walks, the
+  error decaying exactly, ``exp(−T/τ)`` (its estimate with it).  Q holds the IMU's noise densities and walks, the
   barometer's drift and the GPS process's own noise: the filter is matched to the sensor model.
 - Updates, one scalar at a time (``P ← P − PHᵀ(PHᵀ)ᵀ/S``, symmetric by construction):
   GPS position (``p + e`` when the error is correlated, else ``p``) and velocity, each against
@@ -325,6 +325,8 @@ def _propagate_covariance(params: np.ndarray, memory: np.ndarray) -> None:
         force[axis] = memory[ACCUMULATED_FORCE + axis] / interval
     correlation = params[P.GPS_CORRELATION_TIME]
     decay = math.exp(-interval / correlation) if correlation > 0.0 else 0.0
+    for axis in range(3):  # the GPS error's mean decays with it
+        memory[GPS_ERROR + axis] *= decay
     _apply_transition(covariance, False, work, interval, rotation, force, decay)
     _apply_transition(work, True, covariance, interval, rotation, force, decay)
     accel = max(params[P.ACCEL_NOISE_DENSITY], FLOOR_ACCEL_DENSITY) ** 2
