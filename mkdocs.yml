@@ -20,6 +20,7 @@ nav:
   - Wind and turbulence: wind.md
   - Aerodynamics: aerodynamics.md
   - Controller: control.md
+  - Sensors and estimation: sensors.md
   - Guidance and avoidance: guidance.md
   - File formats: formats.md
   - Sweeps and batches: sweeps.md

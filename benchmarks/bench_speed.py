@@ -5,15 +5,14 @@
 
 Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at dt = 1 ms, the same
 flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
-way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio; a
-60 s closed-loop flight (cascade PD toward a set-point schedule), calm and in moderate turbulence
-with aerodynamics (and their ratio), and flown on typical sensors through the EKF and the
-complementary filter (and their ratio to flying on the truth); batched flights of 1000 vehicles, calm and windy; the
-paper-square mission end
-to end through the Python guidance loop (simulated seconds per wall second) and the wall time of
-``quadpilot fly`` from the shell, cold (empty compile cache) and warm; and the compile time of a
-first call and the start time with the cache warm.  Numbers, never pass/fail:
-this machine is shared and noisy, so each timing is the best of several repeats.
+way a Python simulator drives it, on quadpilot's own compiled right-hand side) and their ratio; a 60
+s closed-loop flight (cascade PD toward a set-point schedule), calm and in moderate turbulence with
+aerodynamics (and their ratio), and flown on typical sensors through the EKF and the complementary
+filter (and their ratio to flying on the truth); batched flights of 1000 vehicles, calm and windy;
+the paper-square mission end to end through the Python guidance loop (simulated seconds per wall
+second) and the wall time of ``quadpilot fly`` from the shell, cold (empty compile cache) and warm;
+and the compile time of a first call and the start time with the cache warm. Numbers, never
+pass/fail: this machine is shared and noisy, so each timing is the best of several repeats.
 """
 
 from __future__ import annotations
@@ -232,8 +231,9 @@ def main() -> None:
     for estimator in ("ekf", "complementary"):
         ratio = (speeds[f"closed loop, quaternion, typical sensors + {estimator}"]
                  / speeds["closed loop, quaternion"])
+        target = " (issue 13's target: at least 0.4 M steps/s)" if estimator == "ekf" else ""
         print(f"typical sensors + {estimator} / the truth, closed loop, same run: {ratio:.2f}x"
-              " (issue 13's target: the EKF at ≥ 0.4 M steps/s)")
+              f"{target}")
 
     # the real air: the same flight with the preset's aerodynamics in a 5 m/s west wind with
     # moderate Dryden turbulence, against the calm, drag-free loop measured beside it

@@ -4,6 +4,7 @@ table.
     python benchmarks/controller_league.py                  # 50 runs a cell, 2 workers (~10 min)
     python benchmarks/controller_league.py --runs 5         # quicker
     python benchmarks/controller_league.py --out DIR --workers 4
+    python benchmarks/controller_league.py --league estimator   # only the estimator league
 
 Runs the two sweeps of ``benchmarks/league/`` — paper-square and paper-hurdle with the preset's
 drag in a 5 m/s mean wind from the west, controllers ``paper``, ``pid``, ``robust`` and
@@ -17,6 +18,11 @@ checks the issue's targets against what was measured:
 * ``robust`` at moderate turbulence on paper-hurdle: no crash, minimum clearance at least
   0.8 × the clearance in all runs but one per 50, and mean RMS cross-track at most half of
   ``paper``'s on the same seeds.
+
+The estimator league (``league-estimator.yaml``) flies paper-hurdle at moderate turbulence on
+typical sensors, ``pid`` and ``robust`` each on the truth, the EKF and the complementary filter (the
+same sensor noise in run k of every cell), and prints its cell table and, per cell, the estimate's
+horizontal RMS error against the GPS fixes' own.
 
 These are measurements: the script prints whether each target holds and never hides a miss.
 """
@@ -35,7 +41,7 @@ from quadpilot.core import state as S
 from quadpilot.sweep import read_results, run_sweep
 
 LEAGUE = Path(__file__).resolve().parent / "league"
-SCENARIOS = ("square", "hurdle")
+SCENARIOS = ("square", "hurdle", "estimator")
 
 
 def sweep_file(name: str, runs: int | None, folder: Path) -> Path:
@@ -75,10 +81,29 @@ def hover_offsets() -> dict[str, float]:
     return offsets
 
 
-def cell(rows: list[dict[str, str]], preset: str, turbulence: str) -> list[dict[str, str]]:
+def cell(rows: list[dict[str, str]], preset: str, value: str,
+         axis: str = "environment.wind.turbulence") -> list[dict[str, str]]:
     """The rows of one cell, sorted by run (so by replicate: the same seeds in every cell)."""
-    return [row for row in rows if row["controller.preset"] == preset
-            and row["environment.wind.turbulence"] == turbulence]
+    return [row for row in rows if row["controller.preset"] == preset and row[axis] == value]
+
+
+def check_estimators(rows: list[dict[str, str]]) -> None:
+    """Print, per cell of the estimator league, the estimate's horizontal RMS error against the
+    GPS fixes' own, and the mean NEES."""
+    for preset in ("pid", "robust"):
+        for estimator in ("ekf", "complementary"):
+            runs = cell(rows, preset, estimator, "estimator.type")
+            estimate = [float(row["estimation_rms_horizontal_m"]) for row in runs
+                        if row["estimation_rms_horizontal_m"] != ""]
+            gps = [float(row["gps_rms_horizontal_m"]) for row in runs
+                   if row["gps_rms_horizontal_m"] != ""]
+            nees = [float(row["estimation_nees_mean"]) for row in runs
+                    if row["estimation_nees_mean"] != ""]
+            completed = sum(row["status"] == "completed" for row in runs)
+            shown = f", mean NEES {np.mean(nees):.2f} (9 if consistent)" if nees else ""
+            print(f"- {preset} on the {estimator}: {completed} of {len(runs)} completed; "
+                  f"horizontal estimate error {np.mean(estimate):.3f} m RMS against the GPS "
+                  f"fixes' {np.mean(gps):.3f} m{shown}")
 
 
 def check_hurdle(rows: list[dict[str, str]]) -> None:
@@ -106,20 +131,29 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=None, help="runs a cell (default: 50)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("quadpilot-out/league"))
+    parser.add_argument("--league", choices=SCENARIOS, action="append",
+                        help="run only this league (may be repeated; default: all three)")
     args = parser.parse_args()
+    leagues = args.league or list(SCENARIOS)
     results = {}
-    for name in SCENARIOS:
+    for name in leagues:
         folder = args.out / name
         run_sweep(sweep_file(name, args.runs, args.out), folder, workers=args.workers)
         results[name] = read_results(folder / "results.csv")
-        print(f"\n### paper-{name}, 5 m/s mean wind ({folder / 'report.md'})\n")
+        title = ("paper-hurdle, 5 m/s mean wind, moderate turbulence, typical sensors"
+                 if name == "estimator" else f"paper-{name}, 5 m/s mean wind")
+        print(f"\n### {title} ({folder / 'report.md'})\n")
         print(cell_table(folder / "report.md"))
     print("\n### Targets\n")
-    for name, offset in hover_offsets().items():
-        target = " (target ≤ 0.01 m: " + ("holds)" if offset <= 0.01 else "MISSED)")
-        print(f"- {name}: hover offset after 10 s in a steady 5 m/s wind {offset:.2e} m"
-              f"{target if name in ('pid', 'robust') else ''}")
-    check_hurdle(results["hurdle"])
+    if "square" in results or "hurdle" in results:
+        for name, offset in hover_offsets().items():
+            target = " (target ≤ 0.01 m: " + ("holds)" if offset <= 0.01 else "MISSED)")
+            print(f"- {name}: hover offset after 10 s in a steady 5 m/s wind {offset:.2e} m"
+                  f"{target if name in ('pid', 'robust') else ''}")
+    if "hurdle" in results:
+        check_hurdle(results["hurdle"])
+    if "estimator" in results:
+        check_estimators(results["estimator"])
 
 
 if __name__ == "__main__":

@@ -8,8 +8,7 @@ import dataclasses
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,7 +17,8 @@ import quadpilot as qp
 import quadpilot.plots
 from quadpilot.flight import Flight
 from quadpilot.mission import Mission
-from quadpilot.scenario import Scenario, parse_scenario
+from quadpilot.scenario import parse_scenario
+from quadpilot.sensors import Estimator, EstimatorType
 
 DT = 0.01  # s, a row of the synthetic log
 GPS_EVERY = 10  # rows: 10 Hz
@@ -27,7 +27,9 @@ POSITION_NOISE = 0.2  # m, of the estimate
 GPS_NOISE = 1.5  # m, of a fix
 STD = 0.25  # m, the filter's 1σ
 
-PLAN = parse_scenario("start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [5, 5, 2]]\n", "synthetic",
+PLAN = parse_scenario("start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [5, 5, 2]]\n"
+                      "sensors: {preset: typical, gps: {delay: 0}}\nestimator: {type: ekf}\n",
+                      "synthetic",
                       default_name="synthetic")
 
 
@@ -104,21 +106,9 @@ def _mission(rows: int = 2001, estimate: bool = True) -> Mission:
 FIXES = len(range(FIRST_FIX, 2001, GPS_EVERY))  # in the default synthetic log
 
 
-class _WithEstimator:
-    """A scenario with an ``estimator`` section (as the scenario format will have), the rest
-    read from the scenario it wraps."""
-
-    def __init__(self, scenario: Scenario, estimator: Any) -> None:
-        self._scenario = scenario
-        self.estimator = estimator
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._scenario, name)
-
-
-def _flown_with(mission: Mission, kind: str | None) -> Mission:
-    estimator = SimpleNamespace(type=kind)
-    return dataclasses.replace(mission, scenario=cast(Scenario, _WithEstimator(PLAN, estimator)))
+def _flown_with(mission: Mission, kind: EstimatorType) -> Mission:
+    scenario = PLAN.model_copy(update={"estimator": Estimator(type=kind)})
+    return dataclasses.replace(mission, scenario=scenario)
 
 
 def _without_covariance(mission: Mission) -> Mission:
@@ -203,9 +193,9 @@ def test_the_estimate_is_drawn_over_the_truth_with_the_gps_fixes(drawn: list[Any
     for axes in panels:
         assert axes.get_xlabel() in ("", "time [s]")
     assert sum(axes.get_xlabel() == "time [s]" for axes in panels) == 2
-    assert _suptitle(figure) == "synthetic: estimate against truth"  # no estimator named
+    assert _suptitle(figure) == "synthetic: EKF estimate against truth"
     labels = [text.get_text() for text in figure.legends[0].get_texts()]
-    assert labels == ["truth", "estimate", "GPS fixes"]
+    assert labels == ["truth", "EKF estimate", "GPS fixes"]
 
 
 def test_the_yaw_is_unwrapped_and_its_estimate_kept_on_the_truths_turn(
@@ -236,10 +226,8 @@ def test_nan_in_the_yaw_does_not_spoil_the_rest(drawn: list[Any], tmp_path: Path
 @pytest.mark.parametrize(("kind", "title"), [
     ("ekf", "synthetic: EKF estimate against truth"),
     ("complementary", "synthetic: complementary filter estimate against truth"),
-    ("ukf", "synthetic: ukf estimate against truth"),
-    (None, "synthetic: estimate against truth"),
 ])
-def test_the_title_names_the_estimator(kind: str | None, title: str, drawn: list[Any],
+def test_the_title_names_the_estimator(kind: EstimatorType, title: str, drawn: list[Any],
                                        tmp_path: Path) -> None:
     mission = _flown_with(_mission(), kind)
     quadpilot.plots.plot_estimation(mission, tmp_path / "estimation.png")
@@ -370,3 +358,15 @@ def test_an_estimation_figure_that_fails_is_told_and_the_others_drawn(
     assert [path.name for path in paths] == ["estimation_error.png"]
     with pytest.raises(RuntimeError, match="no fonts"):  # without a list the error goes up
         quadpilot.plots.mission_figures(_mission(), tmp_path)
+
+
+def test_a_delayed_fix_is_drawn_when_it_was_taken(drawn: list[Any], tmp_path: Path) -> None:
+    """A fix logged at t was taken ``gps.delay`` earlier: that is where it is drawn."""
+    mission = _mission()
+    sensors = PLAN.sensors.model_copy(update={
+        "gps": PLAN.sensors.gps.model_copy(update={"delay": 0.11})})
+    delayed = dataclasses.replace(mission, scenario=PLAN.model_copy(update={"sensors": sensors}))
+    quadpilot.plots.plot_estimation(delayed, tmp_path / "estimation.png")
+    panel = next(axes for axes in drawn[0].get_axes() if axes.get_ylabel() == "x (north) [m]")
+    fixes = panel.get_lines()[2]
+    assert fixes.get_xdata()[0] == pytest.approx(FIRST_FIX * DT - 0.11)

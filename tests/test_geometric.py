@@ -518,12 +518,11 @@ def _one_batch_call(vehicles: list[qp.Vehicle], laws: list[qp.ControlLaw], start
     recorded = n_steps + 2
     final = np.empty((count, S.SIZE))
     kernel.fly_batch(states0, rows, POSITION_MODE, dt, params, gains,
-                     np.zeros((count, G.MEMORY_SIZE)), np.zeros((count, AIR_SIZE)),
-                     np.zeros((count, 0)), n_steps, n_steps, np.empty((count, recorded, S.SIZE)),
-                     np.empty((count, recorded, 6)), np.empty((count, recorded, 4)),
-                     np.empty((count, recorded, 4)), np.empty((count, recorded)),
-                     np.empty((count, recorded, 3)), np.empty((count, recorded, 0)),
-                     np.empty((count, recorded, 0)), np.tile(new_aggregates(), (count, 1)), final,
+                     np.zeros((count, G.MEMORY_SIZE)), np.zeros((count, AIR_SIZE)), n_steps,
+                     n_steps, np.empty((count, recorded, S.SIZE)), np.empty((count, recorded, 6)),
+                     np.empty((count, recorded, 4)), np.empty((count, recorded, 4)),
+                     np.empty((count, recorded)), np.empty((count, recorded, 3)),
+                     np.tile(new_aggregates(), (count, 1)), final,
                      np.zeros((count, 3), dtype=np.int64))
     return final
 

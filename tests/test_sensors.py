@@ -28,6 +28,11 @@ TENTH = SQUARE.simulation.model_copy(update={"log_rate": 10.0})
 EKF = Estimator(type="ekf")
 
 
+def sensed(preset: str = "typical", **fields: object) -> Sensors:
+    """Sensors from ``preset`` with some fields set (sections as mappings, as in a file)."""
+    return Sensors.model_validate({"preset": preset, **fields})
+
+
 def flown(scenario: qp.Scenario = SQUARE, **update: object) -> qp.Mission:
     return qp.fly(scenario.model_copy(update=update))
 
@@ -47,7 +52,7 @@ def allan_deviation(rate: np.ndarray, interval: float, taus: np.ndarray) -> np.n
 
 def test_the_gyro_allan_deviation_at_one_second_is_its_noise_density() -> None:
     density = 4.9e-5
-    sensors = Sensors(preset="typical", imu={"gyro_bias_random_walk": 0.0})
+    sensors = sensed(imu={"gyro_bias_random_walk": 0.0})
     assert sensors.imu.gyro_noise_density == pytest.approx(density, rel=0.01)
     t, gyro, accel = qp.sensors.imu_at_rest(sensors, 600.0, seed=7)
     assert t.shape == (600_000,) and gyro.shape == accel.shape == (600_000, 3)
@@ -60,7 +65,7 @@ def test_the_gyro_allan_deviation_at_one_second_is_its_noise_density() -> None:
 
 def test_the_long_tau_slope_of_the_allan_deviation_shows_the_bias_random_walk() -> None:
     walk = 2e-4  # rad/s²/√Hz, with the white noise far below it at long τ
-    sensors = Sensors(preset="typical", imu={"rate": 50.0, "gyro_noise_density": 1e-6,
+    sensors = sensed(imu={"rate": 50.0, "gyro_noise_density": 1e-6,
                                              "gyro_bias_random_walk": walk})
     _, gyro, _ = qp.sensors.imu_at_rest(sensors, 4000.0, seed=3)
     taus = np.array([20.0, 200.0])
@@ -98,7 +103,7 @@ def test_the_gps_error_is_a_gauss_markov_process_of_its_sigma_and_correlation_ti
     scenario = SQUARE.model_copy(update={
         "waypoints": [(0.0, 0.0, 10.0)], "guidance": SQUARE.guidance.model_copy(
             update={"final_hover": 600.0}),
-        "sensors": Sensors(preset="typical", gps=gps, seed=11)})
+        "sensors": sensed(gps=gps, seed=11)})
     flight = qp.fly(scenario).flight
     fixes = np.flatnonzero(np.diff(flight.column("gps_x")) != 0.0) + 1
     for axis in ("x", "y"):
@@ -148,7 +153,7 @@ def test_the_ekf_is_consistent_over_a_monte_carlo_of_seeds() -> None:
 def test_the_ekf_is_consistent_with_a_correlated_gps() -> None:
     runs = 20
     gps = {"correlation_time": 5.0, "horizontal_noise": 1.0}
-    means = [flown(sensors=Sensors(preset="typical", gps=gps, seed=seed), estimator=EKF,
+    means = [flown(sensors=sensed(gps=gps, seed=seed), estimator=EKF,
                    simulation=TENTH).flight.column("nees")[20:600] for seed in range(runs)]
     average = np.mean(means, axis=0)
     low, high = stats.chi2.ppf([0.005, 0.995], 9 * runs) / runs
@@ -193,7 +198,7 @@ def test_the_ekf_converges_from_a_wrong_initial_attitude() -> None:
 
 def test_a_gps_outage_degrades_gracefully_and_recovers() -> None:
     outage = (25.0, 40.0)
-    mission = flown(sensors=Sensors(preset="typical", gps={"outages": [outage]}),
+    mission = flown(sensors=sensed(gps={"outages": [outage]}),
                     estimator=EKF, simulation=TENTH)
     flight = mission.flight
     assert mission.status == "completed"
@@ -231,7 +236,7 @@ def test_guidance_and_the_controller_fly_on_the_estimate() -> None:
     believes it is."""
     frozen = {"correlation_time": 1e9, "horizontal_noise": 3.0, "vertical_noise": 0.0,
               "velocity_noise": 0.0, "delay": 0.0}
-    mission = flown(sensors=Sensors(preset="typical", gps=frozen, seed=4), estimator=EKF)
+    mission = flown(sensors=sensed(gps=frozen, seed=4), estimator=EKF)
     flight = mission.flight
     offset = flight.column("x_est") - flight.column("x")
     late = flight.t > 10.0
@@ -246,11 +251,11 @@ def test_guidance_and_the_controller_fly_on_the_estimate() -> None:
 
 
 def test_typical_sensors_with_the_ideal_estimator_log_the_samples_and_fly_the_truth() -> None:
-    sensed = flown(sensors=Sensors(preset="typical"))
+    with_sensors = flown(sensors=Sensors(preset="typical"))
     truth = flown()
-    assert np.array_equal(sensed.flight.states, truth.flight.states)
-    assert "gyro_x" in sensed.flight.channels and "x_est" in sensed.flight.channels
-    summary = sensed.summary()
+    assert np.array_equal(with_sensors.flight.states, truth.flight.states)
+    assert "gyro_x" in with_sensors.flight.channels and "x_est" in with_sensors.flight.channels
+    summary = with_sensors.summary()
     assert summary["estimation_rms_position_m"] is None
     assert summary["gps_rms_horizontal_m"] == pytest.approx(0.5 * math.sqrt(2.0), rel=0.1)
     assert "gyro_x" not in truth.flight.channels  # nothing is sampled by default
@@ -270,10 +275,10 @@ def test_a_flight_cut_into_blocks_senses_as_one_flown_at_once() -> None:
     vehicle = qp.Vehicle.preset("luukkonen2011")
     state0 = np.zeros(12)
     state0[2] = -10.0
-    kwargs = {"sensors": Sensors(preset="typical", seed=2), "estimator": EKF}
-    whole = qp.Simulation(vehicle, state0, **kwargs)
+    sensors = Sensors(preset="typical", seed=2)
+    whole = qp.Simulation(vehicle, state0, sensors=sensors, estimator=EKF)
     whole.run([2.0, 1.0, 10.0, 0.0], 3.0)
-    pieces = qp.Simulation(vehicle, state0, **kwargs)
+    pieces = qp.Simulation(vehicle, state0, sensors=sensors, estimator=EKF)
     for _ in range(3):
         pieces.run([2.0, 1.0, 10.0, 0.0], 1.0)
     a, b = whole.flight(), pieces.flight()

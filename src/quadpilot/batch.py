@@ -213,10 +213,9 @@ def fly_batch(
     final = np.empty((count, S.SIZE))
     result = np.zeros((count, 3), dtype=np.int64)
     kernel.fly_batch(states0_kernel, rows_setpoints, kernel_mode, dt, params, gains,
-                     np.zeros((count, G.MEMORY_SIZE)), np.zeros((count, AIR_SIZE)),
-                     np.zeros((count, 0)), n_steps, record_every, states, references, inputs,
-                     rotor_commands, saturated, winds, np.empty((count, rows, 0)),
-                     np.empty((count, rows, 0)), aggregates, final, result)
+                     np.zeros((count, G.MEMORY_SIZE)), np.zeros((count, AIR_SIZE)), n_steps,
+                     record_every, states, references, inputs, rotor_commands, saturated, winds,
+                     aggregates, final, result)
     rows = max(rows - 1, int(result[:, 2].max()))  # the spare row only if a vehicle used it
     for array in (states, references, inputs, rotor_commands, saturated, winds):
         for j in range(count):  # rows a vehicle did not record are NaN, never left unwritten

@@ -339,15 +339,10 @@ ESTIMATOR_NAMES = {"ekf": "EKF", "complementary": "complementary filter"}
 
 
 def _estimate_label(mission: Mission) -> str:
-    """What the estimate is called on a figure: ``"EKF estimate"``, ``"complementary filter
-    estimate"`` or, when the scenario names no estimator, ``"estimate"``."""
-    estimator = getattr(mission.scenario, "estimator", None)
-    kind = getattr(estimator, "type", None)
-    if kind is None and isinstance(estimator, Mapping):
-        kind = estimator.get("type")
-    if not kind:
-        return "estimate"
-    return f"{ESTIMATOR_NAMES.get(str(kind), str(kind))} estimate"
+    """What the estimate is called on a figure: ``"EKF estimate"`` or ``"complementary filter
+    estimate"``."""
+    kind = mission.scenario.estimator.type
+    return f"{ESTIMATOR_NAMES.get(kind, kind)} estimate"
 
 
 def _channel_or_nan(flight: Any, name: str) -> np.ndarray:
@@ -503,7 +498,8 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
                     failures: list[str] | None = None) -> list[Path]:
     """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
     avoidance.png (Fig. 10) when the scenario has hurdles, and estimation.png and
-    estimation_error.png when the flight was flown with an estimator (it has ``x_est``).
+    estimation_error.png when the flight was flown on an estimator other than the ideal one (it
+    has ``x_est``).
 
     With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
     RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
@@ -512,7 +508,8 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     draws = [(name, draw, thin) for name, draw in MISSION_FIGURES.items()]
     if mission.scenario.hurdles:  # drawn from the whole log: the detections are in it
         draws.append(("avoidance.png", plot_avoidance, mission))
-    if ESTIMATE_CHANNEL in mission.flight.channels:  # flown with an estimator
+    flown_on_estimate = mission.scenario.estimator.type != "ideal"  # (else it is the truth)
+    if flown_on_estimate and ESTIMATE_CHANNEL in mission.flight.channels:
         draws += [("estimation.png", plot_estimation, thin),
                   ("estimation_error.png", plot_estimation_error, thin)]
     paths = []

@@ -17,7 +17,7 @@ from quadpilot.core import gains as G
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core import trajectory as T
-from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE
+from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
 from quadpilot.core.dynamics import quaternion_from_euler
 from quadpilot.core.loop import (
     AGG_ESTIMATE_ATTITUDE2,
@@ -43,6 +43,7 @@ from quadpilot.core.loop import (
     AGG_WIND_SPEED_SUM,
     control_seen,
     fly_closed_loop,
+    fly_closed_loop_sensing,
     fly_open_loop,
     new_aggregates,
     note_sample,
@@ -704,7 +705,8 @@ class Simulation:
         # the rows this block may log: ceil(n_steps / every), and the last good step on failure
         self._grow(first + -(-n_steps // every) + 1)
         final = np.empty(S.SIZE)
-        done, status, logged = fly_closed_loop(
+        loop = fly_closed_loop_sensing if self._sensed else fly_closed_loop
+        done, status, logged = loop(
             self._current, rows, kernel_mode, self.dt, self._params, self._gains, self._memory,
             self._air, self._sensing, n_steps, every, self._steps % every, self._states[first:],
             self._references[first:], self._inputs[first:], self._rotor_commands[first:],
@@ -769,11 +771,15 @@ class Simulation:
             quaternion[-1] = self._current[S.QUATERNION :]
             if self._last is not None:
                 setpoint, mode = self._last
-                saturated[-1] = control_seen(
-                    self._current, setpoint, mode, self._params, self._gains,
-                    self._memory.copy(), self._sensing.copy(), self.dt, references[-1],
-                    inputs[-1], rotor_commands[-1], estimates[-1], samples[-1], aggregates,
-                )
+                if self._sensed:
+                    saturated[-1] = control_seen(
+                        self._current, setpoint, mode, self._params, self._gains,
+                        self._memory.copy(), self._sensing.copy(), self.dt, references[-1],
+                        inputs[-1], rotor_commands[-1], estimates[-1], samples[-1], aggregates)
+                else:
+                    saturated[-1] = control(
+                        self._current, setpoint, mode, self._params, self._gains,
+                        self._memory.copy(), references[-1], inputs[-1], rotor_commands[-1])
             else:  # nothing has been commanded yet
                 references[-1] = math.nan
                 inputs[-1] = math.nan

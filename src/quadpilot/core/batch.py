@@ -9,23 +9,21 @@ import numpy as np
 
 from quadpilot.core import state as S
 from quadpilot.core._jit import jit_parallel
-from quadpilot.core.control import SETPOINT_SIZE
-from quadpilot.core.loop import AGG_WIND_NORTH, control_seen, fly_closed_loop, note_sample
+from quadpilot.core.control import SETPOINT_SIZE, control
+from quadpilot.core.loop import AGG_WIND_NORTH, fly_closed_loop, note_sample
 
 
 @jit_parallel
 def fly_batch(
     states0: np.ndarray, setpoints: np.ndarray, mode: int, dt: float, params: np.ndarray,
-    gains: np.ndarray, memory: np.ndarray, air: np.ndarray, sensing: np.ndarray, n_steps: int,
-    every: int, states: np.ndarray, references: np.ndarray, inputs: np.ndarray,
-    rotor_commands: np.ndarray, saturated: np.ndarray, winds: np.ndarray, estimates: np.ndarray,
-    samples: np.ndarray, aggregates: np.ndarray, final: np.ndarray, result: np.ndarray,
+    gains: np.ndarray, memory: np.ndarray, air: np.ndarray, n_steps: int, every: int,
+    states: np.ndarray, references: np.ndarray, inputs: np.ndarray, rotor_commands: np.ndarray,
+    saturated: np.ndarray, winds: np.ndarray, aggregates: np.ndarray, final: np.ndarray,
+    result: np.ndarray,
 ) -> None:
     """Fly vehicle j from ``states0[j]`` (20 entries) toward the constant ``setpoints[j]``
     (``SETPOINT_SIZE`` entries, laid out as ``mode`` says) with ``params[j]``, ``gains[j]``,
-    controller memory ``memory[j]``, turbulence memory ``air[j]`` and sensor and estimator
-    memory ``sensing[j]`` (estimates and samples logged into ``estimates[j]``, ``samples[j]``
-    when they have columns), for ``n_steps`` steps.
+    controller memory ``memory[j]`` and turbulence memory ``air[j]``, for ``n_steps`` steps.
 
     Every ``every`` steps the state and what the controller did are recorded, and the final state
     with the controller's output for it after them: ``states`` is (N, rows, 20) with
@@ -38,22 +36,22 @@ def fly_batch(
     """
     assert setpoints.shape[1] == SETPOINT_SIZE
     no_track = np.empty((0, 3))
+    no_sensing = np.empty(0)  # a batch flies on the truth: the loop without sensors
+    no_log = np.empty((0, 0))
     for vehicle in numba.prange(states0.shape[0]):
         done, status, rows = fly_closed_loop(
             states0[vehicle], setpoints[vehicle : vehicle + 1], mode, dt, params[vehicle],
-            gains[vehicle], memory[vehicle], air[vehicle], sensing[vehicle], n_steps, every, 0,
+            gains[vehicle], memory[vehicle], air[vehicle], no_sensing, n_steps, every, 0,
             states[vehicle], references[vehicle], inputs[vehicle], rotor_commands[vehicle],
-            saturated[vehicle], winds[vehicle], estimates[vehicle], samples[vehicle], no_track,
-            aggregates[vehicle], final[vehicle])
+            saturated[vehicle], winds[vehicle], no_log, no_log, no_track, aggregates[vehicle],
+            final[vehicle])
         if status == S.STATUS_OK or status == S.STATUS_CRASHED:
             # the final state (or the contact), with what the controller would do there
             for k in range(states0.shape[1]):
                 states[vehicle, rows, k] = final[vehicle, k]
-            flag = control_seen(final[vehicle], setpoints[vehicle], mode, params[vehicle],
-                                gains[vehicle], memory[vehicle].copy(), sensing[vehicle].copy(),
-                                dt, references[vehicle, rows], inputs[vehicle, rows],
-                                rotor_commands[vehicle, rows], estimates[vehicle, rows],
-                                samples[vehicle, rows], aggregates[vehicle])
+            flag = control(final[vehicle], setpoints[vehicle], mode, params[vehicle],
+                           gains[vehicle], memory[vehicle].copy(), references[vehicle, rows],
+                           inputs[vehicle, rows], rotor_commands[vehicle, rows])
             saturated[vehicle, rows] = flag
             for k in range(3):  # the air held over the last step
                 winds[vehicle, rows, k] = aggregates[vehicle, AGG_WIND_NORTH + k]

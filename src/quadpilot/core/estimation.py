@@ -14,9 +14,10 @@ error in NED: ``R_true = exp([δθ]×)·R̂``), ``δb_g, δb_a, δb_baro, δe_gp
   ``v ← v + R̂f·T + g·e3·T``, ``p ← p + ½(v_before + v_after)·T``, ``q ← q ⊗ exp(ω·T)``.
 - Covariance, every ``COVARIANCE_PERIOD`` (and before each update) over the time T since the
   last: ``P ← Φ P Φᵀ + Q`` with ``Φ = I + F·T`` and ``δṗ = δv``,
-  ``δv̇ = −[R̂f]× δθ − R̂ δb_a``, ``δθ̇ = −R̂ δb_g``, biases and drift random walks, and the GPS
-  error decaying exactly, ``exp(−T/τ)`` (its estimate with it).  Q holds the IMU's noise densities and walks, the
-  barometer's drift and the GPS process's own noise: the filter is matched to the sensor model.
+  ``δv̇ = −[R̂f]× δθ − R̂ δb_a``, ``δθ̇ = −R̂ δb_g``, biases and drift random walks, and
+  the GPS error decaying exactly, ``exp(−T/τ)`` (its estimate with it).  Q holds the IMU's
+  noise densities and walks, the barometer's drift and the GPS process's own noise: the filter
+  is matched to the sensor model.
 - Updates, one scalar at a time (``P ← P − PHᵀ(PHᵀ)ᵀ/S``, symmetric by construction):
   GPS position (``p + e`` when the error is correlated, else ``p``) and velocity, each against
   the estimate saved when the fix was *taken* (its delay: the innovation is the fix minus the

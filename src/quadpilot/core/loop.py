@@ -12,6 +12,7 @@ a code in the gain vector.
 """
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -191,12 +192,11 @@ def control_seen(state: np.ndarray, setpoint: np.ndarray, mode: int, params: np.
                  reference: np.ndarray, inputs: np.ndarray, rotors: np.ndarray,
                  estimate_row: np.ndarray, sample_row: np.ndarray,
                  aggregates: np.ndarray) -> bool:
-    """What the controller does at the final ``state`` of a flight, which ends the log: with
-    sensing, the sensors are sampled and the estimate brought up to it (in ``sensing``, a copy
-    the caller may throw away), counted into ``aggregates`` and logged into ``estimate_row`` and
-    ``sample_row``, and the controller flies on it; ``memory`` is the controller's (a copy too)."""
-    if params[P.SENSING] == 0.0:
-        return control(state, setpoint, mode, params, gains, memory, reference, inputs, rotors)
+    """What the controller does at the final ``state`` of a flight that senses, which ends the
+    log: the sensors are sampled and the estimate brought up to it (in ``sensing``, a copy the
+    caller may throw away), counted into ``aggregates`` and logged into ``estimate_row`` and
+    ``sample_row``, and the controller flies on it; ``memory`` is the controller's (a copy too).
+    A flight that senses nothing calls :func:`control` itself."""
     estimated = np.empty(state.shape[0])
     note_estimate(sense_and_estimate(state, params, sensing, dt, estimated), params, aggregates)
     if estimate_row.shape[0] > 0:
@@ -343,155 +343,169 @@ def fly_open_loop(
     return n_steps, S.STATUS_OK
 
 
-@jit
-def fly_closed_loop(
-    state0: np.ndarray,
-    setpoints: np.ndarray,
-    mode: int,
-    dt: float,
-    params: np.ndarray,
-    gains: np.ndarray,
-    memory: np.ndarray,
-    air: np.ndarray,
-    sensing: np.ndarray,
-    n_steps: int,
-    every: int,
-    phase: int,
-    states: np.ndarray,
-    references: np.ndarray,
-    inputs: np.ndarray,
-    rotor_commands: np.ndarray,
-    saturated: np.ndarray,
-    winds: np.ndarray,
-    estimates: np.ndarray,
-    samples: np.ndarray,
-    track: np.ndarray,
-    aggregates: np.ndarray,
-    final: np.ndarray,
-) -> tuple[int, int, int]:
-    """Fly ``n_steps`` steps of the controller from ``state0`` (20 entries).
+def _closed_loop(sensing: bool) -> Callable[..., tuple[int, int, int]]:
+    """The closed loop, compiled with the sensors and the estimator (``sensing``) or without
+    them: ``sensing`` is a constant of the compiled function, so the loop of a flight that senses
+    nothing holds none of their code (numba prunes the branch), and its compile and cache do not
+    pay for them.  Both are cached; :data:`fly_closed_loop` and :data:`fly_closed_loop_sensing`
+    are the two."""
 
-    ``setpoints`` is (n_steps, SETPOINT_SIZE), or one row for the whole block, laid out as
-    ``mode`` says (see :mod:`quadpilot.core.control`); row i acts over step i.  In ``LEG_MODE``
-    the one row describes a leg (:mod:`quadpilot.core.trajectory`) whose moving set-point is
-    evaluated at every step.  The controller runs at the start of every step (the position loop
-    every ``gains[OUTER_EVERY]`` steps, its output held between); ``memory`` carries its held
-    output and phase between calls, ``air`` the turbulence's (:func:`step`).
+    @jit
+    def fly_closed_loop(
+        state0: np.ndarray,
+        setpoints: np.ndarray,
+        mode: int,
+        dt: float,
+        params: np.ndarray,
+        gains: np.ndarray,
+        memory: np.ndarray,
+        air: np.ndarray,
+        memory_sensing: np.ndarray,
+        n_steps: int,
+        every: int,
+        phase: int,
+        states: np.ndarray,
+        references: np.ndarray,
+        inputs: np.ndarray,
+        rotor_commands: np.ndarray,
+        saturated: np.ndarray,
+        winds: np.ndarray,
+        estimates: np.ndarray,
+        samples: np.ndarray,
+        track: np.ndarray,
+        aggregates: np.ndarray,
+        final: np.ndarray,
+    ) -> tuple[int, int, int]:
+        """Fly ``n_steps`` steps of the controller from ``state0`` (20 entries).
 
-    The log is written while flying, one row every ``every`` steps: step i of the block is
-    logged when ``(phase + i) % every == 0`` (``phase`` is the flight's step count at
-    ``state0``, modulo ``every``), into the next row of ``states`` (rows, 20), ``references``
-    (rows, 6), ``inputs`` (rows, 4), ``rotor_commands`` (rows, 4), ``saturated`` (rows,) and
-    ``winds`` (rows, 3): the state, what the controller did over that step and the air's NED
-    velocity met.  The state after the last step goes to ``final`` and is left for the caller
-    (the next block's first step, or :func:`control` at the end of the flight).  Every step,
-    logged or not, is counted into ``aggregates`` (:func:`note_sample`, :func:`step`), and,
-    unless ``track`` has no rows, its position ``[x, y, altitude]`` written to ``track[i]``
-    (``n_steps + 1`` rows, the last one the final state's).
+        ``setpoints`` is (n_steps, SETPOINT_SIZE), or one row for the whole block, laid out as
+        ``mode`` says (see :mod:`quadpilot.core.control`); row i acts over step i.  In ``LEG_MODE``
+        the one row describes a leg (:mod:`quadpilot.core.trajectory`) whose moving set-point is
+        evaluated at every step.  The controller runs at the start of every step (the position loop
+        every ``gains[OUTER_EVERY]`` steps, its output held between); ``memory`` carries its held
+        output and phase between calls, ``air`` the turbulence's (:func:`step`).
 
-    With ``params[SENSING]`` the sensors are sampled at the start of every step and the
-    controller flies on the estimate (:func:`quadpilot.core.estimation.sense_and_estimate`, its
-    memory ``sensing``); a logged row then also gets the estimate and the latest samples in
-    ``estimates`` (rows, 16) and ``samples`` (rows, 14), unless they have no columns.
+        The log is written while flying, one row every ``every`` steps: step i of the block is
+        logged when ``(phase + i) % every == 0`` (``phase`` is the flight's step count at
+        ``state0``, modulo ``every``), into the next row of ``states`` (rows, 20), ``references``
+        (rows, 6), ``inputs`` (rows, 4), ``rotor_commands`` (rows, 4), ``saturated`` (rows,) and
+        ``winds`` (rows, 3): the state, what the controller did over that step and the air's NED
+        velocity met.  The state after the last step goes to ``final`` and is left for the caller
+        (the next block's first step, or :func:`control` at the end of the flight).  Every step,
+        logged or not, is counted into ``aggregates`` (:func:`note_sample`, :func:`step`), and,
+        unless ``track`` has no rows, its position ``[x, y, altitude]`` written to ``track[i]``
+        (``n_steps + 1`` rows, the last one the final state's).
 
-    Returns ``(steps_done, status, rows_logged)``.  On a status other than ``STATUS_OK`` the
-    offending state (for a crash: the state at the contact) is in ``final``, the flight is good
-    up to step ``steps_done - 1``, and that last good step is logged even when ``every`` would
-    skip it, so that the log ends where the flight did (the rows then hold at most
-    ``ceil(n_steps / every) + 1``).
-    """
-    constant = setpoints.shape[0] == 1
-    direct = gains[G.IDEAL] != 0.0
-    tracking = track.shape[0] > 0
-    size = state0.shape[0]
-    work = np.empty((5, size))
-    moving = np.empty(SETPOINT_SIZE)
-    current = np.empty(size)
-    following = np.empty(size)
-    spare_reference = np.empty(6)
-    spare_inputs = np.empty(4)
-    spare_rotors = np.empty(4)
-    counts = aggregates.copy()  # counted here, written back when the block ends
-    sensed = params[P.SENSING] != 0.0
-    logging_estimate = estimates.shape[1] > 0
-    estimated = np.empty(size)
-    for j in range(size):
-        current[j] = state0[j]
-    row = 0
-    for i in range(n_steps):
-        logged = phase == 0
-        if logged:  # the controller writes straight into the log's row
-            reference = references[row]
-            command_inputs = inputs[row]
-            command_rotors = rotor_commands[row]
-        else:
-            reference = spare_reference
-            command_inputs = spare_inputs
-            command_rotors = spare_rotors
-        if sensed:
-            note_estimate(sense_and_estimate(current, params, sensing, dt, estimated), params,
-                          counts)
-            seen = estimated
-        else:
-            seen = current
-        if mode == LEG_MODE:
-            leg_setpoint(setpoints[0], setpoints[0, LEG_TIME] + i * dt, moving)
-            flag = control(seen, moving, POSITION_MODE, params, gains, memory, reference,
-                           command_inputs, command_rotors)
-        else:
-            flag = control(seen, setpoints[0] if constant else setpoints[i], mode, params,
-                           gains, memory, reference, command_inputs, command_rotors)
-        note_sample(current, flag, counts)
-        if tracking:
-            track[i, 0] = current[S.X]
-            track[i, 1] = current[S.Y]
-            track[i, 2] = -current[S.Z]
-        if logged:
-            for j in range(size):
-                states[row, j] = current[j]
-            saturated[row] = flag
-            if logging_estimate:
-                log_row(estimated, params, sensing, estimates[row], samples[row])
-            row += 1
-        phase += 1
-        if phase == every:
-            phase = 0
-        command = command_inputs if direct else command_rotors
-        status, north, east, down = step(current, command, direct, dt, params, air, following,
-                                         work, counts)
-        if logged:
-            winds[row - 1, 0] = north
-            winds[row - 1, 1] = east
-            winds[row - 1, 2] = down
-        if direct:
-            for k in range(4):
-                following[S.ROTOR + k] = command_rotors[k]
-        if status != S.STATUS_OK:
-            for j in range(size):
-                final[j] = following[j]
-            if not logged:  # the last good step, so that the log ends where the flight did
+        In :data:`fly_closed_loop_sensing` the sensors are sampled at the start of every step and
+        the controller flies on the estimate (:func:`quadpilot.core.estimation.sense_and_estimate`,
+        its memory ``memory_sensing``); a logged row then also gets the estimate and the latest
+        samples in ``estimates`` (rows, 16) and ``samples`` (rows, 14), unless they have no
+        columns.  :data:`fly_closed_loop` ignores those three arrays.
+
+        Returns ``(steps_done, status, rows_logged)``.  On a status other than ``STATUS_OK`` the
+        offending state (for a crash: the state at the contact) is in ``final``, the flight is good
+        up to step ``steps_done - 1``, and that last good step is logged even when ``every`` would
+        skip it, so that the log ends where the flight did (the rows then hold at most
+        ``ceil(n_steps / every) + 1``).
+        """
+        constant = setpoints.shape[0] == 1
+        direct = gains[G.IDEAL] != 0.0
+        tracking = track.shape[0] > 0
+        size = state0.shape[0]
+        work = np.empty((5, size))
+        moving = np.empty(SETPOINT_SIZE)
+        current = np.empty(size)
+        following = np.empty(size)
+        spare_reference = np.empty(6)
+        spare_inputs = np.empty(4)
+        spare_rotors = np.empty(4)
+        counts = aggregates.copy()  # counted here, written back when the block ends
+        logging_estimate = estimates.shape[1] > 0
+        estimated = np.empty(size)
+        for j in range(size):
+            current[j] = state0[j]
+        row = 0
+        for i in range(n_steps):
+            logged = phase == 0
+            if logged:  # the controller writes straight into the log's row
+                reference = references[row]
+                command_inputs = inputs[row]
+                command_rotors = rotor_commands[row]
+            else:
+                reference = spare_reference
+                command_inputs = spare_inputs
+                command_rotors = spare_rotors
+            if sensing:
+                note_estimate(sense_and_estimate(current, params, memory_sensing, dt, estimated),
+                              params, counts)
+                seen = estimated
+            else:
+                seen = current
+            if mode == LEG_MODE:
+                leg_setpoint(setpoints[0], setpoints[0, LEG_TIME] + i * dt, moving)
+                flag = control(seen, moving, POSITION_MODE, params, gains, memory, reference,
+                               command_inputs, command_rotors)
+            else:
+                flag = control(seen, setpoints[0] if constant else setpoints[i], mode, params,
+                               gains, memory, reference, command_inputs, command_rotors)
+            note_sample(current, flag, counts)
+            if tracking:
+                track[i, 0] = current[S.X]
+                track[i, 1] = current[S.Y]
+                track[i, 2] = -current[S.Z]
+            if logged:
                 for j in range(size):
                     states[row, j] = current[j]
-                for k in range(6):
-                    references[row, k] = reference[k]
-                for k in range(4):
-                    inputs[row, k] = command_inputs[k]
-                    rotor_commands[row, k] = command_rotors[k]
-                winds[row, 0] = north
-                winds[row, 1] = east
-                winds[row, 2] = down
                 saturated[row] = flag
-                if logging_estimate:
-                    log_row(estimated, params, sensing, estimates[row], samples[row])
+                if sensing and logging_estimate:
+                    log_row(estimated, params, memory_sensing, estimates[row], samples[row])
                 row += 1
-            aggregates[:] = counts
-            return i + 1, status, row
-        current, following = following, current
-    aggregates[:] = counts
-    for j in range(size):
-        final[j] = current[j]
-    if tracking:
-        track[n_steps, 0] = current[S.X]
-        track[n_steps, 1] = current[S.Y]
-        track[n_steps, 2] = -current[S.Z]
-    return n_steps, S.STATUS_OK, row
+            phase += 1
+            if phase == every:
+                phase = 0
+            command = command_inputs if direct else command_rotors
+            status, north, east, down = step(current, command, direct, dt, params, air, following,
+                                             work, counts)
+            if logged:
+                winds[row - 1, 0] = north
+                winds[row - 1, 1] = east
+                winds[row - 1, 2] = down
+            if direct:
+                for k in range(4):
+                    following[S.ROTOR + k] = command_rotors[k]
+            if status != S.STATUS_OK:
+                for j in range(size):
+                    final[j] = following[j]
+                if not logged:  # the last good step, so that the log ends where the flight did
+                    for j in range(size):
+                        states[row, j] = current[j]
+                    for k in range(6):
+                        references[row, k] = reference[k]
+                    for k in range(4):
+                        inputs[row, k] = command_inputs[k]
+                        rotor_commands[row, k] = command_rotors[k]
+                    winds[row, 0] = north
+                    winds[row, 1] = east
+                    winds[row, 2] = down
+                    saturated[row] = flag
+                    if sensing and logging_estimate:
+                        log_row(estimated, params, memory_sensing, estimates[row],
+                                samples[row])
+                    row += 1
+                aggregates[:] = counts
+                return i + 1, status, row
+            current, following = following, current
+        aggregates[:] = counts
+        for j in range(size):
+            final[j] = current[j]
+        if tracking:
+            track[n_steps, 0] = current[S.X]
+            track[n_steps, 1] = current[S.Y]
+            track[n_steps, 2] = -current[S.Z]
+        return n_steps, S.STATUS_OK, row
+
+    return fly_closed_loop
+
+
+fly_closed_loop = _closed_loop(False)
+fly_closed_loop_sensing = _closed_loop(True)
