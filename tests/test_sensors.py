@@ -175,6 +175,27 @@ def test_with_typical_sensors_the_estimate_is_well_below_the_gps_noise() -> None
         assert 4.0 < summary["estimation_nees_mean"] < 20.0  # one run: a loose check
 
 
+@pytest.mark.parametrize("imu_rate", [333.0, 250.0])
+def test_an_imu_slower_than_the_loop_keeps_the_ekf_consistent(imu_rate: float) -> None:
+    """The other sensors are read with the IMU, so that the estimate they are compared with is
+    of the same instant (read between IMU samples, against an estimate up to one IMU period old,
+    a review measured a NEES of 17 800 with no noise at 333 Hz)."""
+    mission = flown(sensors=sensed("ideal", imu={"rate": imu_rate}), estimator=EKF)
+    summary = mission.summary()
+    assert mission.status == "completed"
+    assert summary["estimation_nees_mean"] < 9.0
+    # what the controller flew on is held between IMU samples: at most a period's motion off
+    assert summary["estimation_rms_position_m"] < 2.5 / imu_rate
+
+
+def test_the_nees_is_measured_whatever_the_covariance_rate() -> None:
+    for rate in (100.0, 50.0, 20.0):  # at or below the barometer's and the compass's 50 Hz too
+        mission = flown(sensors=Sensors(preset="typical"), simulation=TENTH,
+                        estimator=Estimator(type="ekf", covariance_rate=rate))
+        assert mission.summary()["estimation_nees_mean"] is not None, rate
+        assert np.isfinite(mission.flight.column("nees")[-1])
+
+
 def test_the_ekf_converges_from_a_wrong_initial_attitude() -> None:
     hover = SQUARE.model_copy(update={
         "waypoints": [(0.0, 0.0, 10.0)],
@@ -324,6 +345,8 @@ def test_a_sweep_gives_every_run_its_own_sensor_noise(tmp_path: Path) -> None:
         ({"sensors": {"gps": {"outages": [[30.0, 20.0]]}}},
          "outages[0] = [30, 20] ends before it starts"),
         ({"sensors": {"preset": "cheap"}}, "unknown sensors preset 'cheap'"),
+        ({"sensors": {"gps": {"delay": 0.5}}},
+         "sensors.gps.delay: must be less than or equal to 0.3, not 0.5"),
         ({"estimator": {"type": "ukf"}}, "estimator.type"),
         ({"sensors": {"baro": {"noise": "0.1"}}}, "sensors.baro.noise"),
     ],

@@ -29,6 +29,11 @@ EstimatorType = Literal["ideal", "ekf", "complementary"]
 ESTIMATOR_TYPES: tuple[EstimatorType, ...] = ("ideal", "ekf", "complementary")
 DEGREE = math.pi / 180.0
 MAX_GPS_DELAY_FIXES = _sensors.MAX_QUEUE - 2  # fixes that may wait in the queue at once
+# The longest GPS delay the EKF fuses consistently: it takes a fix's delay into its innovation
+# but not into its gain, which a review measured over 20 seeds to be right at 0.11 s (NEES 9.0,
+# 9 for a consistent filter), nearly at 0.3 s (10.1), and over-confident beyond (13 at 0.5 s,
+# divergent at 1 to 2 s)
+MAX_GPS_DELAY = 0.3  # s
 
 
 class _Model(BaseModel):
@@ -69,7 +74,8 @@ class GPS(_Model):
     velocity_noise: NonNegative = Field(description="velocity error, m/s, 1σ per axis")
     correlation_time: NonNegative = Field(
         description="s: the position error is a first-order Gauss–Markov process (0 = white)")
-    delay: NonNegative = Field(description="s from taking a fix to the estimator receiving it")
+    delay: Annotated[Number, Field(ge=0.0, le=MAX_GPS_DELAY)] = Field(
+        description="s from taking a fix to the estimator receiving it, at most 0.3")
     outages: Annotated[list[Outage], Field(max_length=P.MAX_GPS_OUTAGES)] = Field(
         default_factory=list, description="[start, end] s: spans with no fix")
 
@@ -161,8 +167,8 @@ def _preset_name(data: dict[str, Any]) -> str:
 class Sensors(_Model):
     """The vehicle's sensors: ``preset`` gives every value, the sections override some of them.
 
-    ``qp.Sensors()`` is the ideal set (no noise: a flight that flies on an estimator then sees
-    the truth to rounding); ``qp.Sensors(preset="typical", gps={"delay": 0.2})`` a consumer
+    ``qp.Sensors()`` is the ideal set (no noise: a flight flown on the EKF then sees the truth
+    to rounding); ``qp.Sensors(preset="typical", gps={"delay": 0.2})`` a consumer
     flight controller with a slower GPS.  ``seed`` picks the noise; without one a flight uses the
     seed it is given (a sweep gives every run its own), else 0.
     """

@@ -25,10 +25,16 @@ error in NED: ``R_true = exp([δθ]×)·R̂``), ``δb_g, δb_a, δb_baro, δe_gp
   the barometer's altitude (its pressure altitude made geometric through the same standard
   atmosphere, minus the origin's elevation) ``−p_z + b_baro``; the magnetometer's heading with
   ``∂ψ/∂δθ = [−r00·r20, −r10·r20, r00² + r10²]/(r00² + r10²)``.
-- It starts from the first GPS fix's position (its error), a velocity as good as the GPS's, and
-  the true attitude turned by an alignment error drawn from the accelerometer's initial bias
-  (roll, pitch) and the magnetometer's noise (heading), plus any ``INITIAL_ATTITUDE_ERROR``;
-  its covariance says exactly that, so it is consistent from the first step.
+- It starts as an autopilot does after aligning on the ground: from a GPS fix's position (with
+  the GPS's error; taken before the flight, even when an outage covers its start), a velocity as
+  good as the GPS's, and the true attitude turned by an alignment error drawn with the spread
+  the accelerometer's initial bias gives (roll, pitch; drawn apart from the bias itself) and the
+  magnetometer's noise (heading), plus any ``INITIAL_ATTITUDE_ERROR``; its covariance says
+  exactly that.
+- A fix's delay is taken into account in its innovation but not in its gain (the covariance of
+  now, not of when it was taken): consistent at the delays receivers have (NEES 9.0 at 0.11 s,
+  10.1 at 0.3 s), over-confident beyond, so longer delays are refused
+  (:data:`quadpilot.sensors.MAX_GPS_DELAY`).
 
 **Complementary** (``ESTIMATOR_COMPLEMENTARY``): the gyro integrated and pulled toward the
 accelerometer's gravity direction (weakly, while the specific force is within 10 % of g), toward
@@ -37,8 +43,10 @@ position and velocity integrated from the accelerometer and pulled toward each G
 barometer reading by fixed gains (:data:`COMPLEMENTARY_GAINS`).  It keeps
 no covariance: its σ and NEES are NaN.
 
-**NEES**: after each covariance propagation, the true error of (p, v, θ) against the filter's
-covariance of it, ``eᵀ P⁻¹ e`` (9 degrees of freedom: a consistent filter averages 9).
+**NEES**: every covariance period (at the first IMU sample due), after that step's updates,
+the true error of (p, v, θ)
+against the filter's covariance of it, ``eᵀ P⁻¹ e`` (9 degrees of freedom: a consistent filter
+averages 9).
 """
 
 import math
@@ -94,6 +102,7 @@ ACCUMULATED_FORCE = E + 25  # ∫ R̂f dt over that time, NED m/s
 NEES = E + 28  # the latest NEES (NaN: none yet)
 ROLL_NEAR = E + 29  # the estimate's last roll and yaw, to continue them through turns
 YAW_NEAR = E + 30
+NEES_NEXT = E + 31  # s: when the NEES is measured next (every covariance period)
 CORRECTION = E + 32  # δx of the updates under way
 GAIN = CORRECTION + ERRORS  # P·Hᵀ of the scalar update under way
 COVARIANCE = GAIN + ERRORS
@@ -132,6 +141,7 @@ COMPLEMENTARY_GAINS = {
 }
 _ACCEL_GAIN = COMPLEMENTARY_GAINS["attitude"]
 _GPS_TILT_GAIN = COMPLEMENTARY_GAINS["gps_tilt"]
+_GPS_TILT_LIMIT = 0.02  # rad: the most one fix may turn the attitude
 _HEADING_GAIN = COMPLEMENTARY_GAINS["heading"]
 _GPS_POSITION_GAIN = COMPLEMENTARY_GAINS["gps_position"]
 _GPS_VELOCITY_GAIN = COMPLEMENTARY_GAINS["gps_velocity"]
@@ -206,7 +216,7 @@ def _initialise(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> No
     memory[YAW_NEAR] = state[S.YAW] + error_yaw
     covariance = _covariance(memory)
     covariance[:, :] = 0.0
-    tilt_error = max(error_roll * error_roll, error_pitch * error_pitch)
+    tilt_error = error_roll * error_roll + error_pitch * error_pitch  # whatever the heading
     for axis in range(3):
         covariance[D_POSITION + axis, D_POSITION + axis] = sigma[axis] ** 2
         covariance[D_VELOCITY + axis, D_VELOCITY + axis] = speed ** 2
@@ -227,6 +237,7 @@ def _initialise(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> No
     covariance[D_ATTITUDE + 2, D_ATTITUDE + 2] = heading_sigma ** 2 + error_yaw * error_yaw
     covariance[D_BARO_DRIFT, D_BARO_DRIFT] = FLOOR_POSITION ** 2
     memory[NEES] = math.nan
+    memory[NEES_NEXT] = params[P.COVARIANCE_PERIOD]
     memory[STARTED] = 1.0
 
 
@@ -453,14 +464,21 @@ def _gps_fix(params: np.ndarray, memory: np.ndarray, slot: int, complementary: b
             fe = memory[ACCUMULATED_FORCE + 1] / interval
             fd = memory[ACCUMULATED_FORCE + 2] / interval
             force2 = fn * fn + fe * fe + fd * fd
-            if force2 > 0.0:
+            gravity = params[P.GRAVITY]
+            # only under a specific force of the order of g: a small one tells the tilt badly
+            if gravity > 0.0 and force2 > (0.5 * gravity) ** 2:
                 vn = memory[velocity] - memory[saved + 3]
                 ve = memory[velocity + 1] - memory[saved + 4]
                 vd = memory[velocity + 2] - memory[saved + 5]
                 scale = _GPS_TILT_GAIN / (interval * force2)
-                correction[D_ATTITUDE] = scale * (fe * vd - fd * ve)
-                correction[D_ATTITUDE + 1] = scale * (fd * vn - fn * vd)
-                correction[D_ATTITUDE + 2] = scale * (fn * ve - fe * vn)
+                tx = scale * (fe * vd - fd * ve)
+                ty = scale * (fd * vn - fn * vd)
+                tz = scale * (fn * ve - fe * vn)
+                size = math.sqrt(tx * tx + ty * ty + tz * tz)
+                shrink = _GPS_TILT_LIMIT / size if size > _GPS_TILT_LIMIT else 1.0
+                correction[D_ATTITUDE] = shrink * tx
+                correction[D_ATTITUDE + 1] = shrink * ty
+                correction[D_ATTITUDE + 2] = shrink * tz
             memory[ACCUMULATED_TIME] = 0.0
             for axis in range(3):
                 memory[ACCUMULATED_FORCE + axis] = 0.0
@@ -513,13 +531,13 @@ def _magnetometer(params: np.ndarray, memory: np.ndarray, complementary: bool) -
                         memory[QUATERNION + 3])
     innovation = wrapped(memory[SN.MAGNETOMETER] - estimated)
     _begin(memory)
-    if complementary:
-        memory[CORRECTION + D_ATTITUDE + 2] = _HEADING_GAIN * innovation
-        _inject(memory)
-        return
     r00, _, _, r10, _, _, r20, _, _ = _rotation(memory)
     horizontal = r00 * r00 + r10 * r10
     if horizontal < 0.05:  # the heading is undefined near ±90° of pitch
+        return
+    if complementary:
+        memory[CORRECTION + D_ATTITUDE + 2] = _HEADING_GAIN * innovation
+        _inject(memory)
         return
     _propagate_covariance(params, memory)
     _scalar_update(memory, D_ATTITUDE, -r00 * r20 / horizontal, D_ATTITUDE + 1,
@@ -640,8 +658,9 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
     the state the controller sees into ``out``.
 
     Returns this step's squared position, horizontal and attitude errors of the estimate (m²,
-    m², rad²), the NEES if the covariance was propagated at this step (else −1) and the squared
-    horizontal error of a GPS fix taken at this step (else −1).
+    m², rad²), the NEES if it was measured at this step (every covariance period, after the
+    step's updates; else −1) and the squared horizontal error of a GPS fix taken at this step
+    (else −1).
     """
     step = memory[SN.STEP]
     SN.sense(state, params, memory, dt)
@@ -660,8 +679,6 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
         if not complementary and (memory[ACCUMULATED_TIME]
                                   >= params[P.COVARIANCE_PERIOD] - 0.5 * dt):
             _propagate_covariance(params, memory)
-            nees = _nees(state, memory)
-            memory[NEES] = nees
     if memory[SN.GPS_TAKEN] == 1.0:  # save the estimate the fix will be compared with
         count = int(memory[SN.QUEUE_COUNT])
         slot = (SN.QUEUE + ((int(memory[SN.QUEUE_HEAD]) + count - 1) % SN.MAX_QUEUE)
@@ -675,6 +692,13 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
         _barometer(params, memory, complementary)
     if memory[SN.NEW_MAGNETOMETER] == 1.0:
         _magnetometer(params, memory, complementary)
+    # measured where the estimate is of this instant: at an IMU sample (between them it is held)
+    if (not complementary and memory[SN.NEW_IMU] == 1.0
+            and step * dt >= memory[NEES_NEXT] - 0.5 * dt):
+        _propagate_covariance(params, memory)  # (nothing to do if an update just did)
+        nees = _nees(state, memory)
+        memory[NEES] = nees
+        memory[NEES_NEXT] += params[P.COVARIANCE_PERIOD]
     estimated_state(state, params, memory, out)
     horizontal2 = 0.0
     position2 = 0.0

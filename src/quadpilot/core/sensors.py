@@ -7,8 +7,10 @@ the estimator (:mod:`quadpilot.core.estimation`) shares: its part starts at :dat
 
 **When a sensor samples.**  Step ``k`` (time ``k·dt``) takes a sample of a sensor of rate ``f``
 when ``floor(k·dt·f) + 1`` samples are due and fewer were taken (rate 0: every step), so a rate
-that does not divide the loop's gives samples on the next step after each tick.  The interval
-``T`` of a sample is the time since the sensor's previous one.
+that does not divide the loop's gives samples on the next step after each tick.  The GPS, the
+barometer and the magnetometer are read with the IMU (on the next IMU sample after their tick),
+so that what they measure and the estimate they are compared with are of the same instant.
+The interval ``T`` of a sample is the time since the sensor's previous one.
 
 **IMU** (body FRD).  Each sample is what a strapdown IMU integrates over its interval: the
 gyroscope reports the rotation vector of ``q_previous⁻¹ ⊗ q_now`` divided by ``T`` and the
@@ -383,19 +385,23 @@ def sense(state: np.ndarray, params: np.ndarray, memory: np.ndarray, dt: float) 
         memory[IMU_COUNT] += 1.0
         memory[IMU_LAST_STEP] = step
         memory[NEW_IMU] = 1.0
-    if due(step, dt, params[P.GPS_RATE], memory[GPS_COUNT]):
+    # the other sensors are read with the IMU, so that the estimate they are compared with (the
+    # IMU's, up to date at its samples) is of the same instant: a sensor falls due on the next
+    # IMU sample after its tick
+    aligned = step == 0.0 or memory[NEW_IMU] == 1.0
+    if aligned and due(step, dt, params[P.GPS_RATE], memory[GPS_COUNT]):
         # counted taken even in an outage, when no fix comes
         taken = math.floor(step * dt * params[P.GPS_RATE] + _DUE_SLACK) + 1.0
         if not in_outage(params, step * dt):
             _sample_gps(state, params, memory, step, dt)
             memory[GPS_LAST_STEP] = step
         memory[GPS_COUNT] = taken
-    if due(step, dt, params[P.BARO_RATE], memory[BARO_COUNT]):
+    if aligned and due(step, dt, params[P.BARO_RATE], memory[BARO_COUNT]):
         _sample_baro(state, params, memory, step, dt)
         memory[BARO_COUNT] += 1.0
         memory[BARO_LAST_STEP] = step
         memory[NEW_BARO] = 1.0
-    if due(step, dt, params[P.MAGNETOMETER_RATE], memory[MAGNETOMETER_COUNT]):
+    if aligned and due(step, dt, params[P.MAGNETOMETER_RATE], memory[MAGNETOMETER_COUNT]):
         _sample_magnetometer(state, params, memory)
         memory[MAGNETOMETER_COUNT] += 1.0
         memory[NEW_MAGNETOMETER] = 1.0
