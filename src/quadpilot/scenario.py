@@ -30,7 +30,7 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from quadpilot._types import NonNegative, Number, Positive
+from quadpilot._types import NonNegative, Number, Positive, sized
 from quadpilot.control import (
     PAPER_VEHICLE,
     ControlLaw,
@@ -44,18 +44,8 @@ from quadpilot.errors import InputError, describe_validation_error
 from quadpilot.sensors import Estimator, Sensors, check_rates
 from quadpilot.vehicle import DEFAULT_PRESET, Vehicle
 
-
-def _sized(count: int, layout: str) -> BeforeValidator:
-    def check(value: Any) -> Any:
-        if isinstance(value, list | tuple) and len(value) != count:
-            raise ValueError(f"expected {layout}, {count} numbers, got {len(value)}")
-        return value
-
-    return BeforeValidator(check)
-
-
-Point3 = Annotated[tuple[Number, Number, Number], _sized(3, "[x, y, altitude]")]
-Point2 = Annotated[tuple[Number, Number], _sized(2, "[x, y]")]
+Point3 = Annotated[tuple[Number, Number, Number], sized(3, "[x, y, altitude]")]
+Point2 = Annotated[tuple[Number, Number], sized(2, "[x, y]")]
 
 
 class _Section(BaseModel):

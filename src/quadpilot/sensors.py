@@ -14,9 +14,9 @@ import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from quadpilot._types import NonNegative, Number, Positive
+from quadpilot._types import NonNegative, Number, Positive, sized
 from quadpilot.core import params as P
 from quadpilot.core import sensors as _sensors
 from quadpilot.core import state as S
@@ -56,13 +56,7 @@ class IMU(_Model):
         description="the bias at the start, m/s², 1σ per axis (drawn from the seed)")
 
 
-def _outage(value: Any) -> Any:
-    if isinstance(value, list | tuple) and len(value) != 2:
-        raise ValueError(f"expected [start, end] in seconds, 2 numbers, got {len(value)}")
-    return value
-
-
-Outage = Annotated[tuple[NonNegative, NonNegative], BeforeValidator(_outage)]
+Outage = Annotated[tuple[NonNegative, NonNegative], sized(2, "[start, end] in seconds")]
 
 
 class GPS(_Model):
@@ -216,19 +210,13 @@ class Sensors(_Model):
         return max(rates, key=lambda item: item[1]) if rates else None
 
 
-def _three_angles(value: Any) -> Any:
-    if isinstance(value, list | tuple) and len(value) != 3:
-        raise ValueError(f"expected [roll, pitch, yaw] in degrees, 3 numbers, got {len(value)}")
-    return value
-
-
 class Estimator(_Model):
     """What the controller, guidance and the avoider fly on: the true state (``ideal``), an
     error-state EKF, or a complementary filter (docs/sensors.md)."""
 
     type: EstimatorType = Field(default="ideal", description="ideal, ekf or complementary")
     initial_attitude_error: Annotated[
-        tuple[Number, Number, Number], BeforeValidator(_three_angles),
+        tuple[Number, Number, Number], sized(3, "[roll, pitch, yaw] in degrees"),
         Field(description="degrees: roll, pitch and yaw the estimate starts off by"),
     ] = (0.0, 0.0, 0.0)
     covariance_rate: Positive = Field(

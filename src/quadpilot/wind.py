@@ -19,7 +19,6 @@ from typing import Annotated, Any, Literal, Self
 import numpy as np
 from pydantic import (
     BaseModel,
-    BeforeValidator,
     ConfigDict,
     Field,
     Strict,
@@ -29,7 +28,7 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from quadpilot._types import NonNegative, Number, Positive
+from quadpilot._types import NonNegative, Number, Positive, sized
 from quadpilot.core import params as P
 from quadpilot.core import wind as _wind
 from quadpilot.errors import InputError
@@ -45,16 +44,7 @@ DEFAULT_FROZEN_SPEED_FLOOR = 1.0  # m/s
 SEED_LIMIT = 2**64
 
 
-def _sized3(label: str) -> BeforeValidator:
-    def check(value: Any) -> Any:
-        if isinstance(value, list | tuple) and len(value) != 3:
-            raise ValueError(f"expected {label}, 3 numbers, got {len(value)}")
-        return value
-
-    return BeforeValidator(check)
-
-
-Vector3 = Annotated[tuple[Number, Number, Number], _sized3("[north, east, down]")]
+Vector3 = Annotated[tuple[Number, Number, Number], sized(3, "[north, east, down]")]
 Seed = Annotated[int, Strict(), Field(ge=0, lt=SEED_LIMIT)]
 
 
@@ -74,9 +64,9 @@ class Gust(_Model):
 class Turbulence(_Model):
     """Explicit Dryden intensities and scale lengths, the same at every altitude."""
 
-    sigma: Annotated[tuple[NonNegative, NonNegative, NonNegative], _sized3("[u, v, w]")] = Field(
+    sigma: Annotated[tuple[NonNegative, NonNegative, NonNegative], sized(3, "[u, v, w]")] = Field(
         description="(σ_u, σ_v, σ_w), m/s: u along the mean wind, v across it, w down")
-    scale: Annotated[tuple[Positive, Positive, Positive], _sized3("[u, v, w]")] = Field(
+    scale: Annotated[tuple[Positive, Positive, Positive], sized(3, "[u, v, w]")] = Field(
         description="(L_u, L_v, L_w), m")
 
 

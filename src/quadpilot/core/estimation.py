@@ -594,10 +594,9 @@ def _nees(state: np.ndarray, memory: np.ndarray) -> float:
 
 
 @jit
-def _deliver(params: np.ndarray, memory: np.ndarray, step: float, complementary: bool) -> float:
-    """Correct with every queued fix whose delay has passed; returns the squared horizontal
-    error of the last fix delivered (−1: none)."""
-    delivered = -1.0
+def _deliver(params: np.ndarray, memory: np.ndarray, step: float, kind: float) -> None:
+    """Take every queued fix whose delay has passed off the queue into the latest samples, and
+    (unless the estimator is ideal) correct the estimate with it."""
     while memory[SN.QUEUE_COUNT] > 0.0:
         head = int(memory[SN.QUEUE_HEAD])
         slot = SN.QUEUE + head * SN.QUEUE_ROW
@@ -605,13 +604,12 @@ def _deliver(params: np.ndarray, memory: np.ndarray, step: float, complementary:
             break
         memory[SN.QUEUE_HEAD] = (head + 1) % SN.MAX_QUEUE
         memory[SN.QUEUE_COUNT] -= 1.0
-        _gps_fix(params, memory, slot, complementary)
+        if kind != P.ESTIMATOR_IDEAL:
+            _gps_fix(params, memory, slot, kind == P.ESTIMATOR_COMPLEMENTARY)
         for k in range(3):
             memory[SN.GPS + k] = memory[slot + SN.QUEUE_POSITION + k]
             memory[SN.GPS + 3 + k] = memory[slot + SN.QUEUE_VELOCITY + k]
         memory[SN.GPS + 2] = -memory[SN.GPS + 2]  # altitude, not NED z
-        delivered = 1.0
-    return delivered
 
 
 @jit
@@ -666,8 +664,8 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
     SN.sense(state, params, memory, dt)
     kind = params[P.ESTIMATOR]
     gps_error2 = memory[SN.GPS_FIX_ERROR2] if memory[SN.GPS_TAKEN] == 1.0 else -1.0
-    if kind == P.ESTIMATOR_IDEAL:
-        _deliver_ideal(memory, step)
+    if kind == P.ESTIMATOR_IDEAL:  # the fixes are only logged as they arrive
+        _deliver(params, memory, step, kind)
         estimated_state(state, params, memory, out)
         return 0.0, 0.0, 0.0, -1.0, gps_error2
     complementary = kind == P.ESTIMATOR_COMPLEMENTARY
@@ -687,7 +685,7 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
             memory[slot + axis] = memory[POSITION + axis]
             memory[slot + 3 + axis] = memory[VELOCITY + axis]
             memory[slot + 6 + axis] = memory[GPS_ERROR + axis]
-    _deliver(params, memory, step, complementary)
+    _deliver(params, memory, step, kind)
     if memory[SN.NEW_BARO] == 1.0:
         _barometer(params, memory, complementary)
     if memory[SN.NEW_MAGNETOMETER] == 1.0:
@@ -709,22 +707,6 @@ def sense_and_estimate(state: np.ndarray, params: np.ndarray, memory: np.ndarray
             horizontal2 += error * error
     tx, ty, tz = attitude_error(state, memory)
     return position2, horizontal2, tx * tx + ty * ty + tz * tz, nees, gps_error2
-
-
-@jit
-def _deliver_ideal(memory: np.ndarray, step: float) -> None:
-    """With the ideal estimator the fixes are only logged as they arrive."""
-    while memory[SN.QUEUE_COUNT] > 0.0:
-        head = int(memory[SN.QUEUE_HEAD])
-        slot = SN.QUEUE + head * SN.QUEUE_ROW
-        if memory[slot + SN.QUEUE_DELIVER] > step:
-            break
-        memory[SN.QUEUE_HEAD] = (head + 1) % SN.MAX_QUEUE
-        memory[SN.QUEUE_COUNT] -= 1.0
-        for k in range(3):
-            memory[SN.GPS + k] = memory[slot + SN.QUEUE_POSITION + k]
-            memory[SN.GPS + 3 + k] = memory[slot + SN.QUEUE_VELOCITY + k]
-        memory[SN.GPS + 2] = -memory[SN.GPS + 2]
 
 
 @jit
