@@ -288,7 +288,8 @@ def test_sensor_noise_is_reproducible_and_differs_by_seed() -> None:
     again = flown(sensors=Sensors(preset="typical", seed=5), estimator=EKF, simulation=TENTH)
     other = flown(sensors=Sensors(preset="typical", seed=6), estimator=EKF, simulation=TENTH)
     assert np.array_equal(first.flight.states, again.flight.states)
-    assert np.array_equal(first.flight.column("gyro_x"), again.flight.column("gyro_x"))
+    assert np.array_equal(first.flight.column("gyro_x"), again.flight.column("gyro_x"),
+                          equal_nan=True)  # (no sample before the first step)
     assert not np.array_equal(first.flight.states, other.flight.states)
 
 
@@ -331,6 +332,57 @@ def test_a_sweep_gives_every_run_its_own_sensor_noise(tmp_path: Path) -> None:
     assert seeds[0] != seeds[1] and seeds[:2] == seeds[2:]  # per replicate, paired by cell
     assert rows[0]["estimation_nees_mean"] != "" and rows[2]["estimation_nees_mean"] == ""
     assert float(rows[0]["estimation_rms_horizontal_m"]) < float(rows[0]["gps_rms_horizontal_m"])
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "| estimate horizontal RMS p50 [m] | GPS horizontal RMS p50 [m] | mean NEES |" in report
+
+
+def test_a_sweep_can_change_the_sensors_preset() -> None:
+    """The base scenario's sensors are written as their preset and what differs from it, so a
+    ``sensors.preset`` grid path flies that preset's values (it flew the base's, a user found)."""
+    from quadpilot.sweep import Sweep, draw_run
+
+    for base_preset in ("ideal", "typical"):
+        base = SQUARE.model_copy(update={"sensors": sensed(base_preset, gps={"delay": 0.2})})
+        sweep = Sweep.model_validate({"scenario": "paper-square", "runs": 1, "seed": 3,
+                                      "grid": {"sensors.preset": ["ideal", "typical"]}})
+        data = base.model_dump(mode="json")
+        ideal, typical = (qp.Scenario.model_validate(draw_run(sweep, data, index)[0]).sensors
+                          for index in (0, 1))
+        assert ideal.gps.horizontal_noise == 0.0 and typical.gps.horizontal_noise == 0.5
+        assert ideal.gps.delay == typical.gps.delay == 0.2  # the base's own override stays
+        assert ideal.seed == typical.seed is not None  # both noisy (a delay), the same seed
+
+
+def test_the_schema_accepts_the_documented_sensor_forms() -> None:
+    import jsonschema
+
+    from quadpilot.scenario import scenario_schema
+
+    schema = scenario_schema()
+    for sensors, estimator in (("typical", "ekf"), ({"preset": "typical", "gps": {
+            "delay": 0.2, "outages": [[20, 30]]}, "seed": 7}, {"type": "ekf",
+                                                            "initial_attitude_error": [5, 5, 20]})):
+        document = {"waypoints": [[0, 0, 5]], "sensors": sensors, "estimator": estimator}
+        jsonschema.validate(document, schema)
+        qp.Scenario.model_validate(document)  # and the format itself agrees
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"waypoints": [[0, 0, 5]], "sensors": "cheap"}, schema)
+
+
+def test_the_python_api_checks_the_sensors_against_the_loop() -> None:
+    vehicle = qp.Vehicle.preset("luukkonen2011")
+    hover = np.zeros(12)
+    hover[2] = -10.0
+    too_fast = sensed(imu={"rate": 5000.0})
+    with pytest.raises(qp.InputError, match=r"sensors.imu.rate: 5000 Hz is above the loop"):
+        qp.fly_to(vehicle, hover, [0.0, 0.0, 10.0, 0.0], 0.1, sensors=too_fast, estimator=EKF)
+    with pytest.raises(qp.InputError, match="sensors: unknown sensors preset 'cheap'"):
+        qp.Simulation(vehicle, hover, sensors="cheap")  # type: ignore[arg-type]
+    by_name = qp.fly_to(vehicle, hover, [0.0, 0.0, 10.0, 0.0], 0.1, sensors="typical",
+                        estimator="ekf")
+    by_object = qp.fly_to(vehicle, hover, [0.0, 0.0, 10.0, 0.0], 0.1,
+                          sensors=Sensors(preset="typical"), estimator=EKF)
+    assert np.array_equal(by_name.states, by_object.states)
 
 
 # --- bad input ---------------------------------------------------------------------------------
@@ -347,6 +399,12 @@ def test_a_sweep_gives_every_run_its_own_sensor_noise(tmp_path: Path) -> None:
         ({"sensors": {"preset": "cheap"}}, "unknown sensors preset 'cheap'"),
         ({"sensors": {"gps": {"delay": 0.5}}},
          "sensors.gps.delay: must be less than or equal to 0.3, not 0.5"),
+        ({"sensors": {"preset": "typical", "gps": {"rate": 2000.0}}},
+         "sensors.gps.rate: 2000 Hz is above the loop rate"),
+        ({"sensors": {"preset": "typical", "gps": {"rate": 200.0, "delay": 0.2}}},
+         "sensors.gps.delay: 0.2 s at 200 Hz keeps 40 fixes waiting; at most 30 may be"),
+        ({"estimator": {"type": "ekf", "initial_attitude_error": [100, 0, 0]}},
+         "estimator.initial_attitude_error.0: must be less than or equal to 90, not 100"),
         ({"estimator": {"type": "ukf"}}, "estimator.type"),
         ({"sensors": {"baro": {"noise": "0.1"}}}, "sensors.baro.noise"),
     ],

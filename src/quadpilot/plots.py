@@ -466,15 +466,19 @@ def plot_estimation_error(mission: Mission, path: str | os.PathLike[str]) -> Pat
         axes.set_ylabel(f"{name} ({across}) error [m]")
     horizontal = np.hypot(errors["x"], errors["y"])
     bottom = panels[2]
-    bottom.plot(t, horizontal, "tab:blue", lw=1.0,
-                label=f"{label}, RMS {_rms(horizontal):.3g} m")
+    # the RMS over every step flown when the flight counted it (the figure may be thinned)
+    figures = flight.aggregates
+    estimate_rms = figures.get("estimation_rms_horizontal_m", math.nan)
+    bottom.plot(t, horizontal, "tab:blue", lw=1.0, label=f"{label}, RMS "
+                f"{(estimate_rms if math.isfinite(estimate_rms) else _rms(horizontal)):.3g} m")
     fixes = _gps_fixes(flight)
     if fixes is not None and fixes.size:  # each fix against the truth when it was taken
         taken = t[fixes] - _gps_delay(mission)
         gps = np.hypot(flight.channels["gps_x"][fixes] - np.interp(taken, t, flight.column("x")),
                        flight.channels["gps_y"][fixes] - np.interp(taken, t, flight.column("y")))
-        bottom.plot(taken, gps, ".", color="0.35", ms=3,
-                    label=f"GPS fixes, RMS {_rms(gps):.3g} m")
+        gps_rms = figures.get("gps_rms_horizontal_m", math.nan)
+        bottom.plot(taken, gps, ".", color="0.35", ms=3, label="GPS fixes, RMS "
+                    f"{(gps_rms if math.isfinite(gps_rms) else _rms(gps)):.3g} m")
     bottom.set_ylabel("horizontal error [m]")
     bottom.set_ylim(bottom=0.0)
     bottom.set_xlabel("time [s]")

@@ -41,7 +41,7 @@ from quadpilot.control import (
 from quadpilot.control import PRESETS as CASCADE_PRESETS
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError, describe_validation_error
-from quadpilot.sensors import Estimator, Sensors, check_rates
+from quadpilot.sensors import Estimator, EstimatorType, SensorPreset, Sensors, check_sensing
 from quadpilot.vehicle import DEFAULT_PRESET, Vehicle
 
 Point3 = Annotated[tuple[Number, Number, Number], sized(3, "[x, y, altitude]")]
@@ -143,6 +143,12 @@ def _error(location: tuple[str | int, ...], message: str, value: Any) -> InitErr
     return {"type": PydanticCustomError("value_error", message), "loc": location, "input": value}
 
 
+def _as_given(value: Any) -> Any:
+    """A section as written (the section's own model reads its short forms: a preset name, a
+    type); only its JSON Schema says that they are allowed."""
+    return value
+
+
 def _vehicle_spec(value: Any) -> Any:
     if isinstance(value, str | dict):
         return value
@@ -181,12 +187,14 @@ class Scenario(_Section):
                     "(Lee et al. 2010: position {kx, kv, max_tilt}, attitude {kr, komega}, per "
                     "unit mass and inertia), which flies any attitude",
     )
-    sensors: Sensors = Field(
+    sensors: Annotated[Sensors, BeforeValidator(_as_given, json_schema_input_type=Sensors
+                                                | SensorPreset)] = Field(
         default_factory=Sensors,
         description="what the vehicle measures: a preset name (ideal, typical) or a mapping "
                     "{preset, imu, gps, baro, magnetometer, seed} whose sections override the "
                     "preset's values (docs/sensors.md)")
-    estimator: Estimator = Field(
+    estimator: Annotated[Estimator, BeforeValidator(_as_given, json_schema_input_type=Estimator
+                                                    | EstimatorType)] = Field(
         default_factory=Estimator,
         description="what the controller, guidance and the avoider fly on: {type: ideal (the "
                     "truth), ekf or complementary}")
@@ -252,9 +260,9 @@ class Scenario(_Section):
                 f"controller.position.max_tilt = {math.degrees(max_tilt):.4g}° allows at most "
                 f"g·tan({math.degrees(max_tilt):.4g}°) = {tilt_limited:.3g} m/s²",
                 self.guidance.acceleration))
-        for path, message, rate in check_rates(self.sensors, self.estimator,
-                                               self.simulation.dt):
-            problems.append(_error(path, message, rate))
+        for path, message, value in check_sensing(self.sensors, self.estimator,
+                                                  self.simulation.dt):
+            problems.append(_error(path, message, value))
         if self.guidance.land and not self.environment.ground:
             problems.append(_error(("guidance", "land"), "there is no ground to land on "
                                    "(environment.ground is false)", self.guidance.land))

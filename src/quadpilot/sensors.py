@@ -14,14 +14,22 @@ import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    model_serializer,
+    model_validator,
+)
 
 from quadpilot._types import NonNegative, Number, Positive, sized
 from quadpilot.core import params as P
 from quadpilot.core import sensors as _sensors
 from quadpilot.core import state as S
 from quadpilot.core.atmosphere import STANDARD_GRAVITY
-from quadpilot.errors import InputError
+from quadpilot.errors import InputError, problem_words
 from quadpilot.wind import SEED_LIMIT, Seed
 
 SensorPreset = Literal["ideal", "typical"]
@@ -46,14 +54,17 @@ class IMU(_Model):
 
     rate: Positive | None = Field(
         default=None, description="samples per second, Hz (null: every simulation step)")
-    gyro_noise_density: NonNegative = Field(description="white rate noise N, rad/s/√Hz")
-    accel_noise_density: NonNegative = Field(description="white noise, m/s²/√Hz")
-    gyro_bias_random_walk: NonNegative = Field(description="rate random walk K, rad/s²/√Hz")
-    accel_bias_random_walk: NonNegative = Field(description="bias random walk, m/s³/√Hz")
+    gyro_noise_density: NonNegative = Field(default=0.0,
+                                            description="white rate noise N, rad/s/√Hz")
+    accel_noise_density: NonNegative = Field(default=0.0, description="white noise, m/s²/√Hz")
+    gyro_bias_random_walk: NonNegative = Field(
+        default=0.0, description="rate random walk K, rad/s²/√Hz")
+    accel_bias_random_walk: NonNegative = Field(
+        default=0.0, description="bias random walk, m/s³/√Hz")
     gyro_initial_bias: NonNegative = Field(
-        description="the bias at the start, rad/s, 1σ per axis (drawn from the seed)")
+        default=0.0, description="the bias at the start, rad/s, 1σ per axis (drawn from the seed)")
     accel_initial_bias: NonNegative = Field(
-        description="the bias at the start, m/s², 1σ per axis (drawn from the seed)")
+        default=0.0, description="the bias at the start, m/s², 1σ per axis (drawn from the seed)")
 
 
 Outage = Annotated[tuple[NonNegative, NonNegative], sized(2, "[start, end] in seconds")]
@@ -62,14 +73,17 @@ Outage = Annotated[tuple[NonNegative, NonNegative], sized(2, "[start, end] in se
 class GPS(_Model):
     """Position and velocity fixes (NED), with a Gauss–Markov position error and a delay."""
 
-    rate: Positive = Field(description="fixes per second, Hz")
-    horizontal_noise: NonNegative = Field(description="position error, m, 1σ per axis")
-    vertical_noise: NonNegative = Field(description="altitude error, m, 1σ")
-    velocity_noise: NonNegative = Field(description="velocity error, m/s, 1σ per axis")
+    rate: Positive = Field(default=10.0, description="fixes per second, Hz")
+    horizontal_noise: NonNegative = Field(default=0.0,
+                                          description="position error, m, 1σ per axis")
+    vertical_noise: NonNegative = Field(default=0.0, description="altitude error, m, 1σ")
+    velocity_noise: NonNegative = Field(default=0.0,
+                                        description="velocity error, m/s, 1σ per axis")
     correlation_time: NonNegative = Field(
+        default=0.0,
         description="s: the position error is a first-order Gauss–Markov process (0 = white)")
     delay: Annotated[Number, Field(ge=0.0, le=MAX_GPS_DELAY)] = Field(
-        description="s from taking a fix to the estimator receiving it, at most 0.3")
+        default=0.0, description="s from taking a fix to the estimator receiving it, at most 0.3")
     outages: Annotated[list[Outage], Field(max_length=P.MAX_GPS_OUTAGES)] = Field(
         default_factory=list, description="[start, end] s: spans with no fix")
 
@@ -79,37 +93,31 @@ class GPS(_Model):
             if not end > start:
                 raise ValueError(f"outages[{index}] = [{start:g}, {end:g}] ends before it "
                                  "starts: give [start, end] with end > start")
-        waiting = self.delay * self.rate
-        if waiting > MAX_GPS_DELAY_FIXES:
-            raise ValueError(f"delay {self.delay:g} s at {self.rate:g} Hz keeps {waiting:g} "
-                             f"fixes waiting; at most {MAX_GPS_DELAY_FIXES} may be")
         return self
 
 
 class Barometer(_Model):
     """Pressure altitude (the 1976 standard atmosphere's), with noise and a slow drift."""
 
-    rate: Positive = Field(description="readings per second, Hz")
-    noise: NonNegative = Field(description="m, 1σ")
-    drift: NonNegative = Field(description="random walk of the reading, m/√s")
+    rate: Positive = Field(default=50.0, description="readings per second, Hz")
+    noise: NonNegative = Field(default=0.0, description="m, 1σ")
+    drift: NonNegative = Field(default=0.0, description="random walk of the reading, m/√s")
 
 
 class Magnetometer(_Model):
     """Heading, as a compass gives it after calibration."""
 
-    rate: Positive = Field(description="readings per second, Hz")
-    noise: NonNegative = Field(description="degrees, 1σ")
+    rate: Positive = Field(default=50.0, description="readings per second, Hz")
+    noise: NonNegative = Field(default=0.0, description="degrees, 1σ")
 
 
+SECTIONS: dict[str, type[_Model]] = {"imu": IMU, "gps": GPS, "baro": Barometer,
+                                     "magnetometer": Magnetometer}
+# the ideal preset: every section's defaults (no noise, no bias, no delay)
 _IDEAL: dict[str, dict[str, Any]] = {
-    "imu": {"rate": None, "gyro_noise_density": 0.0, "accel_noise_density": 0.0,
-            "gyro_bias_random_walk": 0.0, "accel_bias_random_walk": 0.0,
-            "gyro_initial_bias": 0.0, "accel_initial_bias": 0.0},
-    "gps": {"rate": 10.0, "horizontal_noise": 0.0, "vertical_noise": 0.0,
-            "velocity_noise": 0.0, "correlation_time": 0.0, "delay": 0.0},
-    "baro": {"rate": 50.0, "noise": 0.0, "drift": 0.0},
-    "magnetometer": {"rate": 50.0, "noise": 0.0},
-}
+    name: {field: info.default for field, info in model.model_fields.items()
+           if field != "outages"}
+    for name, model in SECTIONS.items()}
 _TYPICAL: dict[str, dict[str, Any]] = {
     "imu": {"rate": None,
             "gyro_noise_density": 0.0028 * DEGREE,  # 4.9e-5 rad/s/√Hz
@@ -168,11 +176,10 @@ class Sensors(_Model):
     """
 
     preset: SensorPreset = Field(default="ideal", description="where unset values come from")
-    imu: IMU = Field(default_factory=lambda: IMU.model_validate(_IDEAL["imu"]))
-    gps: GPS = Field(default_factory=lambda: GPS.model_validate(_IDEAL["gps"]))
-    baro: Barometer = Field(default_factory=lambda: Barometer.model_validate(_IDEAL["baro"]))
-    magnetometer: Magnetometer = Field(
-        default_factory=lambda: Magnetometer.model_validate(_IDEAL["magnetometer"]))
+    imu: IMU = Field(default_factory=IMU)
+    gps: GPS = Field(default_factory=GPS)
+    baro: Barometer = Field(default_factory=Barometer)
+    magnetometer: Magnetometer = Field(default_factory=Magnetometer)
     seed: Seed | None = Field(default=None, description="the noise's seed, 0 ≤ seed < 2^64")
 
     @model_validator(mode="before")
@@ -192,6 +199,25 @@ class Sensors(_Model):
                 merged[section] = {**values, **(given or {})}
         return merged
 
+    @model_serializer(mode="wrap")
+    def _overrides_only(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Written as the preset and the values that differ from it, as a file would say it: so
+        that the written form read back with another preset (a sweep's ``sensors.preset``) takes
+        that preset's values, not this one's."""
+        data: dict[str, Any] = handler(self)
+        for section, values in PRESETS[self.preset].items():
+            written = data.get(section)
+            if not isinstance(written, dict):
+                continue
+            changed = {key: value for key, value in written.items()
+                       if (key == "outages" and value) or (key != "outages"
+                                                            and value != values.get(key))}
+            if changed:
+                data[section] = changed
+            else:
+                del data[section]
+        return data
+
     @property
     def noiseless(self) -> bool:
         """Whether every noise, bias, drift and delay is zero."""
@@ -210,22 +236,33 @@ class Sensors(_Model):
         return max(rates, key=lambda item: item[1]) if rates else None
 
 
+Angle = Annotated[Number, Field(ge=-90.0, le=90.0)]  # degrees: an alignment error, not a flip
+
+
 class Estimator(_Model):
     """What the controller, guidance and the avoider fly on: the true state (``ideal``), an
-    error-state EKF, or a complementary filter (docs/sensors.md)."""
+    error-state EKF, or a complementary filter (docs/sensors.md).  A type name alone stands
+    for ``{type: name}``."""
 
     type: EstimatorType = Field(default="ideal", description="ideal, ekf or complementary")
     initial_attitude_error: Annotated[
-        tuple[Number, Number, Number], sized(3, "[roll, pitch, yaw] in degrees"),
+        tuple[Angle, Angle, Angle], sized(3, "[roll, pitch, yaw] in degrees"),
         Field(description="degrees: roll, pitch and yaw the estimate starts off by"),
     ] = (0.0, 0.0, 0.0)
     covariance_rate: Positive = Field(
         default=100.0, description="how often the EKF propagates its covariance, Hz")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _from_type(cls, data: Any) -> Any:
+        return {"type": data} if isinstance(data, str) else data
 
-def check_rates(sensors: Sensors, estimator: Estimator, dt: float
-                ) -> list[tuple[tuple[str, ...], str, float]]:
-    """The fields whose rate is above the loop's ``1/dt``: ``(path, message, rate)``."""
+
+def check_sensing(sensors: Sensors, estimator: Estimator, dt: float
+                  ) -> list[tuple[tuple[str, ...], str, float]]:
+    """What the loop step ``dt`` cannot fly with these: ``(path, message, value)`` for a rate
+    above the loop's ``1/dt``, and for a GPS whose delay keeps more fixes waiting than the queue
+    holds."""
     loop = 1.0 / dt
     problems: list[tuple[tuple[str, ...], str, float]] = []
     for name, rate in (("imu", sensors.imu.rate), ("gps", sensors.gps.rate),
@@ -236,7 +273,31 @@ def check_rates(sensors: Sensors, estimator: Estimator, dt: float
     if estimator.type == "ekf" and estimator.covariance_rate > loop * (1.0 + 1e-9):
         problems.append((("estimator", "covariance_rate"), f"{estimator.covariance_rate:g} Hz "
                          f"is above the loop rate ({loop:g} Hz)", estimator.covariance_rate))
+    gps = sensors.gps
+    waiting = gps.delay * min(gps.rate, loop)
+    if not problems and waiting > MAX_GPS_DELAY_FIXES:
+        problems.append((("sensors", "gps", "delay"), f"{gps.delay:g} s at {gps.rate:g} Hz "
+                         f"keeps {waiting:g} fixes waiting; at most {MAX_GPS_DELAY_FIXES} may "
+                         "be", gps.delay))
     return problems
+
+
+def sensing_objects(sensors: Sensors | SensorPreset | None,
+                    estimator: Estimator | EstimatorType | None
+                    ) -> tuple[Sensors | None, Estimator | None]:
+    """``sensors`` and ``estimator`` as objects: a preset name or an estimator type as such (a
+    bad one is an :class:`~quadpilot.errors.InputError` naming it)."""
+    try:
+        if isinstance(sensors, str):
+            sensors = Sensors.model_validate(sensors)
+        if isinstance(estimator, str):
+            estimator = Estimator.model_validate(estimator)
+    except ValidationError as error:
+        item = error.errors()[0]
+        field = "sensors" if isinstance(sensors, str) else "estimator"
+        where = "".join(f".{part}" for part in item["loc"])
+        raise InputError(f"{field}{where}: {problem_words(item)}") from None
+    return sensors, estimator
 
 
 def senses(sensors: Sensors | None, estimator: Estimator | None) -> bool:

@@ -52,7 +52,15 @@ from quadpilot.core.wind import AIR_SIZE
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError
 from quadpilot.flight import Flight, FlightCrashed, FlightDiverged, flight_diverged, ground_crash
-from quadpilot.sensors import Estimator, Sensors, senses
+from quadpilot.sensors import (
+    Estimator,
+    EstimatorType,
+    SensorPreset,
+    Sensors,
+    check_sensing,
+    senses,
+    sensing_objects,
+)
 from quadpilot.sensors import write_params as write_sensor_params
 from quadpilot.vehicle import Vehicle
 
@@ -430,8 +438,8 @@ class Simulation:
         ideal: bool = False,
         log_every: int = 1,
         attitude_model: Attitude = "quaternion",
-        sensors: Sensors | None = None,
-        estimator: Estimator | None = None,
+        sensors: Sensors | SensorPreset | None = None,
+        estimator: Estimator | EstimatorType | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
@@ -448,6 +456,12 @@ class Simulation:
         except ValueError as error:
             raise InputError(str(error)) from None
         self.attitude_model = attitude_model
+        sensors, estimator = sensing_objects(sensors, estimator)
+        if sensors is not None or estimator is not None:
+            problems = check_sensing(sensors or Sensors(), estimator or Estimator(), dt)
+            if problems:
+                path, message, _ = problems[0]
+                raise InputError(f"{'.'.join(path)}: {message}")
         self.sensors = sensors
         self.estimator = estimator
         self._params = pack_params(vehicle, self.environment, attitude_model=attitude_model,
@@ -526,8 +540,8 @@ class Simulation:
     @property
     def estimate(self) -> np.ndarray:
         """The 12-entry state the controller flies on (a copy): the estimator's latest estimate,
-        or the true state when the estimator is ideal or nothing is sensed.  Guidance and the
-        avoider see this."""
+        or the true state when the estimator is ideal or nothing is sensed, and before the first
+        step (the estimator starts at it).  Guidance and the avoider see this."""
         if not self._sensed or self._params[P.ESTIMATOR] == P.ESTIMATOR_IDEAL or not (
                 self._sensing[_estimation.STARTED]):
             return self.state
@@ -828,8 +842,8 @@ def fly_to(
     dt: float = 0.001,
     ideal: bool = False,
     attitude_model: Attitude = "quaternion",
-    sensors: Sensors | None = None,
-    estimator: Estimator | None = None,
+    sensors: Sensors | SensorPreset | None = None,
+    estimator: Estimator | EstimatorType | None = None,
 ) -> Flight:
     """Fly ``controller`` (default: the vehicle's cascade) from ``state0`` toward ``setpoint`` =
     ``[x, y, altitude, yaw]`` (m, m, m above the origin, rad), or an (n_steps, 4) schedule of
@@ -856,10 +870,14 @@ def hold_attitude(
     dt: float = 0.001,
     ideal: bool = False,
     attitude_model: Attitude = "quaternion",
+    sensors: Sensors | SensorPreset | None = None,
+    estimator: Estimator | EstimatorType | None = None,
 ) -> Flight:
     """Fly the inner (attitude) loop alone toward ``attitude`` = ``[roll, pitch, yaw]`` (rad), or
-    an (n_steps, 3) schedule, with the thrust held at ``thrust`` N (default: the weight)."""
+    an (n_steps, 3) schedule, with the thrust held at ``thrust`` N (default: the weight); with
+    ``sensors`` and ``estimator``, on what they make of the attitude."""
     simulation = Simulation(vehicle, state0, controller=controller, environment=environment,
-                            dt=dt, ideal=ideal, attitude_model=attitude_model)
+                            dt=dt, ideal=ideal, attitude_model=attitude_model, sensors=sensors,
+                            estimator=estimator)
     simulation.run(attitude, duration, mode="attitude", thrust=thrust)
     return simulation.flight()

@@ -55,6 +55,7 @@ from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
 from quadpilot.mission import ESTIMATION_FIELDS, fly
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
+from quadpilot.sensors import SECTIONS as SENSOR_SECTIONS
 from quadpilot.wind import run_seed
 
 Value = Number | list[Number]
@@ -227,7 +228,9 @@ def draw_run(sweep: Sweep, base: Mapping[str, Any], index: int) -> tuple[dict[st
     if isinstance(data.get("sensors"), str):  # a preset name: its noise gets a seed too
         data["sensors"] = {"preset": data["sensors"]}
     sensors = data.get("sensors")
-    if isinstance(sensors, dict) and sensors.get("seed") is None:
+    noisy = isinstance(sensors, dict) and (sensors.get("preset", "ideal") != "ideal" or any(
+        section in sensors for section in SENSOR_SECTIONS))  # (the ideal ones have no noise)
+    if noisy and sensors.get("seed") is None:
         # the same number as the wind's: the sensors' streams are keyed apart from it
         sensors["seed"] = run_seed(sweep.seed, replicate)
     return data, values
@@ -953,6 +956,7 @@ def _cell_table(sweep: Sweep, cells: list[tuple[tuple[str, ...], list[dict[str, 
                 rows: list[dict[str, str]]) -> list[str]:
     """The report's table of one row per grid cell, with the line that says how it is made."""
     with_hurdles = _numbers(rows, "min_clearance_m").size > 0
+    estimated = _numbers(rows, "estimation_rms_horizontal_m").size > 0  # flown on an estimator
     # each column's heading and how it is made from the cell's rows
     columns: list[tuple[str, Callable[[list[dict[str, str]]], str]]] = [
         ("runs", lambda cell: str(len(cell))),
@@ -967,6 +971,12 @@ def _cell_table(sweep: Sweep, cells: list[tuple[tuple[str, ...], list[dict[str, 
         ("largest tilt p95 [deg]", lambda cell: _percentile_text(cell, "max_tilt_deg", 95)),
         ("saturated fraction", _mean_saturated_text),
         ("flight time p50 [s]", lambda cell: _percentile_text(cell, "flight_time_s", 50)),
+        *([("estimate horizontal RMS p50 [m]",
+            lambda cell: _percentile_text(cell, "estimation_rms_horizontal_m", 50)),
+           ("GPS horizontal RMS p50 [m]",
+            lambda cell: _percentile_text(cell, "gps_rms_horizontal_m", 50)),
+           ("mean NEES", lambda cell: _mean_text(cell, "estimation_nees_mean"))]
+          if estimated else []),
     ]
     header = [*sweep.grid, *(name for name, _ in columns)]
     lines = ["## By grid cell", "", _table_row(header), _table_row(["---"] * len(header))]
@@ -974,7 +984,8 @@ def _cell_table(sweep: Sweep, cells: list[tuple[tuple[str, ...], list[dict[str, 
         lines.append(_table_row([*values, *(text(cell_rows) for _, text in columns)]))
     lines += ["", "One row per grid cell, in run order. Percentiles: numpy's `percentile` "
               "(linear) over the cell's runs that have the value, whatever their status; "
-              "saturated fraction: the mean over the cell's flown runs; completed % and "
+              "saturated fraction and mean NEES (the EKF's, 9 when consistent): the mean over "
+              "the cell's flown runs that have it; completed % and "
               "crashed % of all the cell's runs, invalid and error ones included; –: no run of "
               "the cell has the value.", ""]
     return lines
@@ -986,9 +997,13 @@ def _share_text(rows: list[dict[str, str]], status: str) -> str:
     return f"{100 * sum(row['status'] == status for row in rows) / len(rows):.1f}"
 
 
-def _mean_saturated_text(rows: list[dict[str, str]]) -> str:
-    values = _numbers(rows, "saturated_fraction")
+def _mean_text(rows: list[dict[str, str]], column: str) -> str:
+    values = _numbers(rows, column)
     return f"{values.mean():.4g}" if values.size else "–"
+
+
+def _mean_saturated_text(rows: list[dict[str, str]]) -> str:
+    return _mean_text(rows, "saturated_fraction")
 
 
 def _table_row(cells: Iterable[str]) -> str:

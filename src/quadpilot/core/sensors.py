@@ -249,7 +249,7 @@ def _start(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> None:
     for k in range(4):
         memory[IMU_QUATERNION + k] = state[S.QW + k]
     _reference_velocity(state, memory)
-    for k in range(GPS, MAGNETOMETER + 1):  # no fix, no reading yet
+    for k in range(GYRO, MAGNETOMETER + 1):  # no sample, no fix, no reading yet
         memory[k] = math.nan
     memory[QUEUE_HEAD] = 0.0
     memory[QUEUE_COUNT] = 0.0
