@@ -189,34 +189,20 @@ def test_summary_fields_in_still_air(landed: qp.Mission) -> None:
     json.dumps(landed.summary())
 
 
-def _figures(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
-    """Collect the figures the plot functions would save, instead of saving them."""
-    drawn: list[Any] = []
-
-    def keep(figure: Any, path: Any) -> Path:
-        drawn.append(figure)
-        return Path(path)
-
-    monkeypatch.setattr(quadpilot.plots, "save_figure", keep)
-    return drawn
-
-
 def test_time_history_says_still_air_without_wind(
-        landed: qp.Mission, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    drawn = _figures(monkeypatch)
+        landed: qp.Mission, drawn: list[Any], tmp_path: Path) -> None:
     quadpilot.plots.plot_time_history(landed, tmp_path / "time.png")
     axes = drawn[0].get_axes()
     assert len(axes) == 3 and axes[0].get_title(loc="right") == "still air"
 
 
 def test_time_history_shows_the_wind_met(
-        landed: qp.Mission, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+        landed: qp.Mission, drawn: list[Any], tmp_path: Path) -> None:
     flight = landed.flight
     gusty = np.sin(flight.t)
     windy = dataclasses.replace(landed, flight=dataclasses.replace(flight, channels={
         **flight.channels, "wind_north": 3.0 + gusty, "wind_east": 4.0 + 0.0 * gusty,
         "wind_down": 0.0 * gusty}))
-    drawn = _figures(monkeypatch)
     quadpilot.plots.plot_time_history(windy, tmp_path / "time.png")
     axes = drawn[0].get_axes()
     assert len(axes) == 4 and axes[3].get_ylabel() == "wind met [m/s]"
@@ -224,21 +210,20 @@ def test_time_history_shows_the_wind_met(
     np.testing.assert_allclose(speed, np.hypot(3.0 + gusty, 4.0))
 
 
-def test_the_track_plot_draws_the_mean_wind(monkeypatch: pytest.MonkeyPatch,
+def test_the_track_plot_draws_the_mean_wind(drawn: list[Any], monkeypatch: pytest.MonkeyPatch,
                                             tmp_path: Path) -> None:
     plan = parse_scenario(
         "start: [0, 0, 0]\nwaypoints: [[0, 0, 2], [3, 0, 2]]\nguidance: {final_hover: 0.5}\n"
         "environment: {wind: {velocity: [0, 5, 0]}}\n", "windy")
     mission = qp.fly(plan)
     assert mission.summary()["wind_speed_mean_mps"] == pytest.approx(5.0, rel=0.05)
-    drawn = _figures(monkeypatch)
     quadpilot.plots.plot_track(mission, tmp_path / "track.png")
     labels = [text.get_text() for text in drawn[0].get_axes()[0].get_legend().get_texts()]
     assert "mean wind 5 m/s at 2 m" in labels
     drawn.clear()
     quadpilot.plots.plot_time_history(mission, tmp_path / "time.png")
     assert len(drawn[0].get_axes()) == 4
-    monkeypatch.undo()  # and they draw for real
+    monkeypatch.undo()  # and they draw for real (the drawn fixture's patch undone)
     quadpilot.plots.mission_figures(mission, tmp_path)
     for name in ("track.png", "time.png", "track3d.png"):
         assert (tmp_path / name).stat().st_size > 0

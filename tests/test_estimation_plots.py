@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -118,23 +117,6 @@ def _without_covariance(mission: Mission) -> Mission:
     channels = {**flight.channels, "x_std": nan, "y_std": nan, "altitude_std": nan, "nees": nan}
     return _flown_with(dataclasses.replace(mission, flight=dataclasses.replace(
         flight, channels=channels)), "complementary")
-
-
-@pytest.fixture
-def drawn(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[Any]]:
-    """The figures the plot functions would save, kept instead of saved (closed afterwards)."""
-    figures: list[Any] = []
-
-    def keep(figure: Any, path: Any) -> Path:
-        figures.append(figure)
-        return Path(path)
-
-    monkeypatch.setattr(quadpilot.plots, "save_figure", keep)
-    yield figures
-    import matplotlib.pyplot as plt
-
-    for figure in figures:
-        plt.close(figure)
 
 
 def _png_size(path: Path) -> tuple[int, int]:
