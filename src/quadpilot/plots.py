@@ -366,8 +366,7 @@ def _gps_fixes(flight: Any) -> np.ndarray | None:
 
 def _gps_delay(mission: Mission) -> float:
     """The GPS's delay, s: a fix logged at t was taken at t − delay."""
-    sensors = getattr(mission.scenario, "sensors", None)
-    return float(getattr(getattr(sensors, "gps", None), "delay", 0.0) or 0.0)
+    return mission.scenario.sensors.gps.delay
 
 
 def _unwrapped(angle: np.ndarray) -> np.ndarray:

@@ -228,12 +228,6 @@ class Sensors(_Model):
                         gps.vertical_noise, gps.velocity_noise, gps.delay, gps.outages,
                         self.baro.noise, self.baro.drift, self.magnetometer.noise))
 
-    def fastest_rate(self) -> tuple[str, float] | None:
-        """The sensor with the highest rate set (``"imu"``, ...) and that rate, Hz."""
-        rates = [(name, rate) for name, rate in (
-            ("imu", self.imu.rate), ("gps", self.gps.rate), ("baro", self.baro.rate),
-            ("magnetometer", self.magnetometer.rate)) if rate is not None]
-        return max(rates, key=lambda item: item[1]) if rates else None
 
 
 Angle = Annotated[Number, Field(ge=-90.0, le=90.0)]  # degrees: an alignment error, not a flip

@@ -63,9 +63,11 @@ from quadpilot.core.dynamics import (
     quaternion_rotation,
     rotate,
     rotate_back,
+    state_ned_velocity,
 )
 from quadpilot.core.sensors import (
     geometric_altitude,
+    gps_sigma,
     heading,
     normals,
     quaternion_exp,
@@ -163,27 +165,33 @@ def _rotation(memory: np.ndarray
 
 
 @jit
+def _store_attitude(memory: np.ndarray, qw: float, qx: float, qy: float, qz: float) -> None:
+    """Make ``q`` the estimate's attitude, renormalised."""
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    memory[QUATERNION] = qw / norm
+    memory[QUATERNION + 1] = qx / norm
+    memory[QUATERNION + 2] = qy / norm
+    memory[QUATERNION + 3] = qz / norm
+
+
+@jit
 def _initialise(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> None:
     key = stream(params, SN.STREAM_INITIAL)
-    horizontal = max(params[P.GPS_HORIZONTAL_NOISE], FLOOR_POSITION)
-    vertical = max(params[P.GPS_VERTICAL_NOISE], FLOOR_POSITION)
+    fix_sigma = gps_sigma(params)
     speed = max(params[P.GPS_VELOCITY_NOISE], FLOOR_VELOCITY)
     correlated = params[P.GPS_CORRELATION_TIME] > 0.0
-    sigma = (horizontal, horizontal, vertical)
+    sigma = (max(fix_sigma[0], FLOOR_POSITION), max(fix_sigma[1], FLOOR_POSITION),
+             max(fix_sigma[2], FLOOR_POSITION))
     n0, n1 = normals(key, 0.0, 4, 0)
     n2, n3 = normals(key, 0.0, 4, 1)
     n4, n5 = normals(key, 0.0, 4, 2)
     n6, n7 = normals(key, 0.0, 4, 3)
     position_noise = (n0, n1, n2)
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_rotation(
-        state[S.QW], state[S.QX], state[S.QY], state[S.QZ])
-    velocity = rotate(r00, r01, r02, r10, r11, r12, r20, r21, r22, state[S.U], state[S.V],
-                      state[S.W])
+    velocity = state_ned_velocity(state)
     velocity_noise = (n3, n4, n5)
     for axis in range(3):  # the first fix's error: the GPS's own when it is correlated
         error = (memory[SN.GPS_ERROR + axis] if correlated
-                 else params[(P.GPS_HORIZONTAL_NOISE, P.GPS_HORIZONTAL_NOISE,
-                              P.GPS_VERTICAL_NOISE)[axis]] * position_noise[axis])
+                 else fix_sigma[axis] * position_noise[axis])
         memory[POSITION + axis] = state[S.X + axis] + error
         memory[VELOCITY + axis] = (velocity[axis]
                                    + params[P.GPS_VELOCITY_NOISE] * velocity_noise[axis])
@@ -207,11 +215,7 @@ def _initialise(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> No
     yaw_draw = normals(key, 0.0, 5, 4)[0]  # a pair of its own (block 4 of the first sample)
     aw, ax, ay, az = quaternion_exp(-level * n6, -level * n7, -heading_sigma * yaw_draw)
     qw, qx, qy, qz = quaternion_product(aw, ax, ay, az, qw, qx, qy, qz)
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    memory[QUATERNION] = qw / norm
-    memory[QUATERNION + 1] = qx / norm
-    memory[QUATERNION + 2] = qy / norm
-    memory[QUATERNION + 3] = qz / norm
+    _store_attitude(memory, qw, qx, qy, qz)
     memory[ROLL_NEAR] = state[S.ROLL] + error_roll
     memory[YAW_NEAR] = state[S.YAW] + error_yaw
     covariance = _covariance(memory)
@@ -279,11 +283,7 @@ def _predict(params: np.ndarray, memory: np.ndarray, complementary: bool) -> Non
     qw, qx, qy, qz = quaternion_product(memory[QUATERNION], memory[QUATERNION + 1],
                                         memory[QUATERNION + 2], memory[QUATERNION + 3],
                                         dw, dx, dy, dz)
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    memory[QUATERNION] = qw / norm
-    memory[QUATERNION + 1] = qx / norm
-    memory[QUATERNION + 2] = qy / norm
-    memory[QUATERNION + 3] = qz / norm
+    _store_attitude(memory, qw, qx, qy, qz)
 
 
 @jit
@@ -345,8 +345,7 @@ def _propagate_covariance(params: np.ndarray, memory: np.ndarray) -> None:
     gyro = max(params[P.GYRO_NOISE_DENSITY], FLOOR_GYRO_DENSITY) ** 2
     gyro_walk = max(params[P.GYRO_BIAS_RANDOM_WALK], FLOOR_WALK) ** 2
     accel_walk = max(params[P.ACCEL_BIAS_RANDOM_WALK], FLOOR_WALK) ** 2
-    gps_sigma = (params[P.GPS_HORIZONTAL_NOISE], params[P.GPS_HORIZONTAL_NOISE],
-                 params[P.GPS_VERTICAL_NOISE])
+    gps = gps_sigma(params)
     for i in range(3):
         covariance[D_POSITION + i, D_POSITION + i] += accel * interval ** 3 / 3.0
         covariance[D_POSITION + i, D_VELOCITY + i] += accel * interval ** 2 / 2.0
@@ -357,7 +356,7 @@ def _propagate_covariance(params: np.ndarray, memory: np.ndarray) -> None:
         covariance[D_ACCEL_BIAS + i, D_ACCEL_BIAS + i] += accel_walk * interval
         if correlation > 0.0:
             covariance[D_GPS_ERROR + i, D_GPS_ERROR + i] += (
-                gps_sigma[i] ** 2 * (1.0 - decay * decay) + FLOOR_POSITION ** 2 * interval)
+                gps[i] ** 2 * (1.0 - decay * decay) + FLOOR_POSITION ** 2 * interval)
     covariance[D_BARO_DRIFT, D_BARO_DRIFT] += max(params[P.BARO_DRIFT], FLOOR_WALK) ** 2 * interval
     for i in range(ERRORS):  # symmetric to the last bit
         for j in range(i + 1, ERRORS):
@@ -428,11 +427,7 @@ def _inject(memory: np.ndarray) -> None:
     qw, qx, qy, qz = quaternion_product(dw, dx, dy, dz, memory[QUATERNION],
                                         memory[QUATERNION + 1], memory[QUATERNION + 2],
                                         memory[QUATERNION + 3])
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    memory[QUATERNION] = qw / norm
-    memory[QUATERNION + 1] = qx / norm
-    memory[QUATERNION + 2] = qy / norm
-    memory[QUATERNION + 3] = qz / norm
+    _store_attitude(memory, qw, qx, qy, qz)
     head = int(memory[SN.QUEUE_HEAD])
     for k in range(int(memory[SN.QUEUE_COUNT])):
         slot = SN.QUEUE + ((head + k) % SN.MAX_QUEUE) * SN.QUEUE_ROW + SN.QUEUE_SNAPSHOT
@@ -486,8 +481,7 @@ def _gps_fix(params: np.ndarray, memory: np.ndarray, slot: int, complementary: b
         return
     _propagate_covariance(params, memory)
     correlated = params[P.GPS_CORRELATION_TIME] > 0.0
-    sigma = (params[P.GPS_HORIZONTAL_NOISE], params[P.GPS_HORIZONTAL_NOISE],
-             params[P.GPS_VERTICAL_NOISE])
+    sigma = gps_sigma(params)
     for axis in range(3):
         if correlated:  # z = p + e, with only the floor of white noise beside e
             innovation = memory[fix + axis] - memory[saved + axis] - memory[saved + 6 + axis]
@@ -563,10 +557,7 @@ def _nees(state: np.ndarray, memory: np.ndarray) -> float:
     work = memory[WORK : WORK + NEES_SIZE * NEES_SIZE + NEES_SIZE]
     lower = work[: NEES_SIZE * NEES_SIZE].reshape((NEES_SIZE, NEES_SIZE))
     solved = work[NEES_SIZE * NEES_SIZE :]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_rotation(
-        state[S.QW], state[S.QX], state[S.QY], state[S.QZ])
-    velocity = rotate(r00, r01, r02, r10, r11, r12, r20, r21, r22, state[S.U], state[S.V],
-                      state[S.W])
+    velocity = state_ned_velocity(state)
     turn = attitude_error(state, memory)
     for axis in range(3):
         solved[axis] = state[S.X + axis] - memory[POSITION + axis]

@@ -57,7 +57,7 @@ from quadpilot.core.atmosphere import (
     STANDARD_GRAVITY,
     temperature_pressure_density,
 )
-from quadpilot.core.dynamics import quaternion_rotation, rotate, rotate_back
+from quadpilot.core.dynamics import quaternion_rotation, rotate_back, state_ned_velocity
 from quadpilot.core.wind import UNIFORMS_PER_PAIR, _key, _mix, gaussian_pair
 
 # The sensors' part of the memory
@@ -213,6 +213,13 @@ def barometer_reading(params: np.ndarray, altitude: float) -> float:
 
 
 @jit
+def gps_sigma(params: np.ndarray) -> tuple[float, float, float]:
+    """The GPS position error's 1σ, north, east and down, m."""
+    horizontal = params[P.GPS_HORIZONTAL_NOISE]
+    return horizontal, horizontal, params[P.GPS_VERTICAL_NOISE]
+
+
+@jit
 def in_outage(params: np.ndarray, time: float) -> bool:
     """Whether ``time`` (s) falls in one of the GPS outages ``[start, end)``."""
     for k in range(int(params[P.GPS_OUTAGE_COUNT])):
@@ -243,9 +250,10 @@ def _start(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> None:
     a, b = normals(key, 0.0, 4, 3)
     c, _ = normals(key, 0.0, 4, 2)
     if params[P.GPS_CORRELATION_TIME] > 0.0:  # a process already under way
-        memory[GPS_ERROR] = params[P.GPS_HORIZONTAL_NOISE] * a
-        memory[GPS_ERROR + 1] = params[P.GPS_HORIZONTAL_NOISE] * b
-        memory[GPS_ERROR + 2] = params[P.GPS_VERTICAL_NOISE] * c
+        sigma = gps_sigma(params)
+        memory[GPS_ERROR] = sigma[0] * a
+        memory[GPS_ERROR + 1] = sigma[1] * b
+        memory[GPS_ERROR + 2] = sigma[2] * c
     for k in range(4):
         memory[IMU_QUATERNION + k] = state[S.QW + k]
     _reference_velocity(state, memory)
@@ -258,10 +266,7 @@ def _start(state: np.ndarray, params: np.ndarray, memory: np.ndarray) -> None:
 @jit
 def _reference_velocity(state: np.ndarray, memory: np.ndarray) -> tuple[float, float, float]:
     """Store the state's NED velocity as the IMU's reference; returns the previous one."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_rotation(
-        state[S.QW], state[S.QX], state[S.QY], state[S.QZ])
-    north, east, down = rotate(r00, r01, r02, r10, r11, r12, r20, r21, r22, state[S.U],
-                               state[S.V], state[S.W])
+    north, east, down = state_ned_velocity(state)
     before = (memory[IMU_VELOCITY], memory[IMU_VELOCITY + 1], memory[IMU_VELOCITY + 2])
     memory[IMU_VELOCITY] = north
     memory[IMU_VELOCITY + 1] = east
@@ -314,8 +319,7 @@ def _sample_gps(state: np.ndarray, params: np.ndarray, memory: np.ndarray, step:
     key = stream(params, STREAM_GPS)
     sample = memory[GPS_COUNT] + 1.0
     correlation = params[P.GPS_CORRELATION_TIME]
-    sigma = (params[P.GPS_HORIZONTAL_NOISE], params[P.GPS_HORIZONTAL_NOISE],
-             params[P.GPS_VERTICAL_NOISE])
+    sigma = gps_sigma(params)
     n0, n1 = normals(key, sample, 4, 0)
     n2, n3 = normals(key, sample, 4, 1)
     n4, n5 = normals(key, sample, 4, 2)
@@ -330,10 +334,7 @@ def _sample_gps(state: np.ndarray, params: np.ndarray, memory: np.ndarray, step:
     else:
         for axis in range(3):
             memory[GPS_ERROR + axis] = sigma[axis] * position_noise[axis]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_rotation(
-        state[S.QW], state[S.QX], state[S.QY], state[S.QZ])
-    velocity = rotate(r00, r01, r02, r10, r11, r12, r20, r21, r22, state[S.U], state[S.V],
-                      state[S.W])
+    velocity = state_ned_velocity(state)
     count = int(memory[QUEUE_COUNT])
     if count == MAX_QUEUE:  # cannot happen within the validated delay; the oldest fix is lost
         memory[QUEUE_HEAD] = (memory[QUEUE_HEAD] + 1.0) % MAX_QUEUE
