@@ -132,14 +132,21 @@ def gaussian_pair(key: np.uint64, index: np.uint64) -> tuple[float, float]:
     :data:`POLAR_ATTEMPTS` misses (probability 4e-22) the trigonometric Box–Muller of the first
     attempt is used.
     """
-    for attempt in range(POLAR_ATTEMPTS):
+    # (a loop with its exit condition up front: written as a for loop with a return inside, it
+    # compiled to code five times slower)
+    a = 2.0 * uniform(key, index) - 1.0
+    b = 2.0 * uniform(key, index + _ONE) - 1.0
+    square = a * a + b * b
+    attempt = 1
+    while not square < 1.0 and attempt < POLAR_ATTEMPTS:
         first = index + np.uint64(2 * attempt)
         a = 2.0 * uniform(key, first) - 1.0
         b = 2.0 * uniform(key, first + _ONE) - 1.0
         square = a * a + b * b
-        if square < 1.0:  # never 0: the uniforms are odd multiples of 2^-53 away from 1/2
-            factor = math.sqrt(-2.0 * math.log(square) / square)
-            return a * factor, b * factor
+        attempt += 1
+    if square < 1.0:  # never 0: the uniforms are odd multiples of 2^-53 away from 1/2
+        factor = math.sqrt(-2.0 * math.log(square) / square)
+        return a * factor, b * factor
     radius = math.sqrt(-2.0 * math.log(uniform(key, index)))
     angle = _TWO_PI * uniform(key, index + _ONE)
     return radius * math.cos(angle), radius * math.sin(angle)
