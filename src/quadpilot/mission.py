@@ -8,7 +8,7 @@ import itertools
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -16,20 +16,19 @@ from typing import Any, Literal
 import numpy as np
 import shapely
 
+from quadpilot.core import guidance as K
 from quadpilot.core import state as S
 from quadpilot.errors import InputError
 from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
 from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.guidance.waypoints import (
     Avoider,
-    Decision,
     Detection,
     GeometricAvoider,
     PaperAvoider,
     WaypointFollower,
 )
-from quadpilot.metrics import distance_to_polyline, footprint_distance, hurdle_clearance
-from quadpilot.scenario import Hurdle, Scenario, load_scenario
+from quadpilot.scenario import Scenario, load_scenario
 from quadpilot.simulation import Simulation, step_count
 
 Progress = Callable[[float], None]
@@ -116,68 +115,61 @@ class Mission:
         horizontal error of the GPS fixes themselves.  All None when the controller flew on the
         truth (``gps_rms_horizontal_m`` is still given when the sensors were simulated).
         """
-        flight = self.flight
-        scenario = self.scenario
-        track = _track(flight)
-        cross_track = self.cross_track_m
-        steps = np.diff(track, axis=0)
-        if flight.aggregates:  # over every step, not only the logged rows
-            max_tilt = flight.aggregates["max_tilt_deg"]
-            saturated_fraction = flight.aggregates["saturated_fraction"]
-        else:
-            max_tilt = float(np.degrees(np.arccos(np.clip(
-                np.cos(flight.states[:, S.ROLL]) * np.cos(flight.states[:, S.PITCH]), -1.0,
-                1.0))).max())
-            saturated = flight.channels.get("saturated")
-            saturated_fraction = (float(np.mean(saturated > 0.5)) if saturated is not None
-                                  else 0.0)
-        summary: dict[str, Any] = {
-            "scenario": scenario.name,
-            "status": self.status,
-            "reason": self.message or None,
-            "reached_all_waypoints": len(self.reached_times) == len(scenario.waypoints),
-            "waypoints_reached": len(self.reached_times),
-            "waypoints": len(scenario.waypoints),
-            "flight_time_s": float(self.finished_at if self.finished_at is not None
-                                   else flight.t[-1]),
-            "simulated_time_s": float(flight.t[-1]),
-            "path_length_m": float(np.sum(np.linalg.norm(steps, axis=1))),
-            "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
-            "max_cross_track_m": float(cross_track.max()),
-            "max_tilt_deg": max_tilt,
-            "saturated_fraction": saturated_fraction,
-            "collided": self.contact is not None and self.contact.hurdle is not None,
-            "crash": None if self.contact is None else self.contact.summary(),
-            "landed": _landed(flight, self.status),
-            "touchdown_speed_mps": (_finite_or_none(flight.aggregates.get("touchdown_speed_mps"))
-                                    if flight.aggregates.get("on_ground") == 1.0 else None),
-            "wind_speed_mean_mps": _finite_or_none(flight.aggregates.get("wind_speed_mean_mps")),
-            "wind_speed_max_mps": _finite_or_none(flight.aggregates.get("wind_speed_max_mps")),
-            **{name: _finite_or_none(flight.aggregates.get(name)) for name in ESTIMATION_FIELDS},
-            "min_clearance_m": None,
-            "detections": len(self.detections),
-            "inserted_waypoints": len(self.inserted),
-            "reference_length_m": self.reference_length_m,
-            "path_ratio": None,
-            "wall_time_s": self.wall_time_s,
-        }
-        if self.reference_length_m and self.reached_times:
-            # the horizontal track from reaching the first waypoint to reaching the last
-            end = self.reached_times[-1] if summary["reached_all_waypoints"] else flight.t[-1]
-            span = (flight.t >= self.reached_times[0]) & (flight.t <= end)
-            horizontal = np.diff(track[span, :2], axis=0)
-            flown = float(np.sum(np.linalg.norm(horizontal, axis=1)))
-            summary["path_ratio"] = flown / self.reference_length_m
-        if scenario.hurdles:
-            nearest = self.min_clearance_m
-            if nearest is None:  # not measured in flight: from the log
-                clearance = hurdle_clearance(track[:, 0], track[:, 1], track[:, 2],
-                                             scenario.hurdles)
-                finite_clearance = clearance[np.isfinite(clearance)]
-                nearest = float(finite_clearance.min()) if finite_clearance.size else None
-            if nearest is not None:
-                summary["min_clearance_m"] = nearest
-        return summary
+        return summarize(self, self.flight.t, _track(self.flight), self.flight.aggregates)
+
+
+def summarize(mission: Mission, t: np.ndarray, track: np.ndarray,
+              aggregates: dict[str, float]) -> dict[str, Any]:
+    """:meth:`Mission.summary` of a mission whose logged rows are at times ``t`` (s) with the
+    positions ``track`` (``[x, y, altitude]``, m), its aggregates over every step being
+    ``aggregates`` (:attr:`Flight.aggregates`): a mission flown in a batch, which keeps no log,
+    is summed up from the same rows as when flown alone."""
+    scenario = mission.scenario
+    cross_track = mission.cross_track_m
+    max_tilt = aggregates["max_tilt_deg"]
+    saturated_fraction = aggregates["saturated_fraction"]
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "status": mission.status,
+        "reason": mission.message or None,
+        "reached_all_waypoints": len(mission.reached_times) == len(scenario.waypoints),
+        "waypoints_reached": len(mission.reached_times),
+        "waypoints": len(scenario.waypoints),
+        "flight_time_s": float(mission.finished_at if mission.finished_at is not None
+                               else t[-1]),
+        "simulated_time_s": float(t[-1]),
+        "path_length_m": K.path_length(track, 0, len(track), 3),
+        "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
+        "max_cross_track_m": float(cross_track.max()),
+        "max_tilt_deg": max_tilt,
+        "saturated_fraction": saturated_fraction,
+        "collided": mission.contact is not None and mission.contact.hurdle is not None,
+        "crash": None if mission.contact is None else mission.contact.summary(),
+        "landed": _landed(aggregates, mission.status),
+        "touchdown_speed_mps": (_finite_or_none(aggregates.get("touchdown_speed_mps"))
+                                if aggregates.get("on_ground") == 1.0 else None),
+        "wind_speed_mean_mps": _finite_or_none(aggregates.get("wind_speed_mean_mps")),
+        "wind_speed_max_mps": _finite_or_none(aggregates.get("wind_speed_max_mps")),
+        **{name: _finite_or_none(aggregates.get(name)) for name in ESTIMATION_FIELDS},
+        "min_clearance_m": None,
+        "detections": len(mission.detections),
+        "inserted_waypoints": len(mission.inserted),
+        "reference_length_m": mission.reference_length_m,
+        "path_ratio": None,
+        "wall_time_s": mission.wall_time_s,
+    }
+    if mission.reference_length_m and mission.reached_times:
+        # the horizontal track from reaching the first waypoint to reaching the last
+        end = mission.reached_times[-1] if summary["reached_all_waypoints"] else t[-1]
+        # the rows in the span (t is sorted): from the first at or after the first waypoint's
+        # time to the last at or before the end
+        first = int(np.searchsorted(t, mission.reached_times[0], side="left"))
+        last = int(np.searchsorted(t, end, side="right"))
+        flown = K.path_length(track, first, last, 2)
+        summary["path_ratio"] = flown / mission.reference_length_m
+    if scenario.hurdles:
+        summary["min_clearance_m"] = mission.min_clearance_m
+    return summary
 
 
 @dataclass(frozen=True)
@@ -206,69 +198,11 @@ def _finite_or_none(value: float | None) -> float | None:
     return float(value) if value is not None and math.isfinite(value) else None
 
 
-def _landed(flight: Flight, status: MissionStatus) -> bool:
+def _landed(aggregates: dict[str, float], status: MissionStatus) -> bool:
     """Whether the flight ended resting on the ground after a touchdown that was no crash."""
     if status in ("crashed", "diverged", "error"):
         return False
-    aggregates = flight.aggregates
     return (aggregates.get("touchdowns", 0.0) > 0.0 and aggregates.get("on_ground", 0.0) == 1.0)
-
-
-class BodyGuard:
-    """Finds the first step of a block at which the vehicle's body, a sphere of ``radius``
-    about its centre, touches one of ``hurdles``: each a prism from the ground up to its
-    ``height`` (or without end) over its footprint.
-
-    The distance from the centre to a prism is the horizontal distance to the footprint (negative
-    inside it) beside the prism, and the 3-D distance to its top above it; the body touches when
-    that is below ``radius``.  A cheap test of bounding boxes first leaves out the hurdles the
-    block came nowhere near."""
-
-    def __init__(self, hurdles: Sequence[Hurdle], radius: float) -> None:
-        self._hurdles = hurdles
-        self.radius = radius
-        self._rings = [np.array([*h.vertices, h.vertices[0]], dtype=np.float64) for h in hurdles]
-        self._polygons = [h.polygon() for h in hurdles]
-        boxes = np.array([[ring[:, 0].min(), ring[:, 0].max(), ring[:, 1].min(),
-                           ring[:, 1].max()] for ring in self._rings]).reshape(-1, 4)
-        self._tops = np.array([math.inf if h.height is None else h.height for h in hurdles])
-        self._box_list = [(*box, top) for box, top in zip(boxes.tolist(), self._tops.tolist(),
-                                                          strict=True)]
-
-    def clearance(self, track: np.ndarray, index: int) -> np.ndarray:
-        """Per row of ``track`` (``[x, y, altitude]``, m), the distance from the centre to hurdle
-        ``index`` (negative inside it), m."""
-        signed = footprint_distance(track[:, :2], self._rings[index], self._polygons[index])
-        above = track[:, 2] - self._tops[index]
-        over = above > 0.0
-        if np.any(over):
-            signed = np.where(over, np.hypot(np.maximum(signed, 0.0), np.maximum(above, 0.0)),
-                              signed)
-        return np.asarray(signed)
-
-    def first_contact(self, track: np.ndarray) -> tuple[int, int, float] | None:
-        """The first row of ``track`` at which the body touches a hurdle: (row, hurdle index,
-        the centre's distance to it, m), or None."""
-        if not self._box_list or not len(track):
-            return None
-        low_x, low_y, low_up = track.min(axis=0).tolist()
-        high_x, high_y, _ = track.max(axis=0).tolist()
-        reach = self.radius * self.radius
-        near = []
-        for index, (x0, x1, y0, y1, top) in enumerate(self._box_list):
-            gap_x = max(x0 - high_x, low_x - x1, 0.0)
-            gap_y = max(y0 - high_y, low_y - y1, 0.0)
-            gap_up = max(low_up - top, 0.0)
-            if gap_x * gap_x + gap_y * gap_y + gap_up * gap_up < reach:
-                near.append(index)
-        best: tuple[int, int, float] | None = None
-        for index in near:
-            clearance = self.clearance(track, int(index))
-            touching = np.flatnonzero(clearance < self.radius)
-            if touching.size and (best is None or touching[0] < best[0]):
-                row = int(touching[0])
-                best = (row, int(index), float(clearance[row]))
-        return best
 
 
 class FlightInterrupted(KeyboardInterrupt):
@@ -290,16 +224,17 @@ def _track(flight: Flight) -> np.ndarray:
     return np.column_stack([flight.states[:, S.X], flight.states[:, S.Y], flight.altitude])
 
 
-def _cross_track(flight: Flight, scenario: Scenario,
+def _cross_track(track: np.ndarray, scenario: Scenario,
                  legs: Sequence[tuple[Point3, Point3]]) -> np.ndarray:
-    """Per row of the log, the 3-D distance (m) from the vehicle to the nearest of ``legs``, or
-    to the route through the scenario's waypoints when no leg was flown."""
-    track = _track(flight)
+    """Per row of ``track`` (``[x, y, altitude]``), the 3-D distance (m) from the vehicle to the
+    nearest of ``legs``, or to the route through the scenario's waypoints when no leg was
+    flown."""
     if legs:
-        return np.asarray(np.min([distance_to_polyline(track, np.array(leg)) for leg in legs],
-                                 axis=0))
-    route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
-    return distance_to_polyline(track, route)
+        segments = np.array(legs, dtype=np.float64).reshape(-1, 2, 3)
+    else:
+        route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+        segments = np.stack([route[:-1], route[1:]], axis=1)
+    return K.cross_track(np.ascontiguousarray(track), segments)
 
 
 def _described(error: Exception) -> str:
@@ -311,7 +246,7 @@ def _described(error: Exception) -> str:
     return f"{type(error).__name__}: {error}{where}"
 
 
-def _judged(mission: Mission) -> Mission:
+def _judged(mission: Mission, t: np.ndarray) -> Mission:
     """The mission with status ``"off_track"`` if it strayed beyond ``guidance.max_cross_track``,
     when it ended otherwise well (completed, out of time or out of routes); the earlier reason is
     kept in the message."""
@@ -323,97 +258,22 @@ def _judged(mission: Mission) -> Mission:
     if cross_track[worst] <= plan.guidance.max_cross_track:
         return mission
     message = (f"the track strayed {cross_track[worst]:.3g} m from the planned legs at "
-               f"t = {mission.flight.t[worst]:.2f} s, more than guidance.max_cross_track "
+               f"t = {t[worst]:.2f} s, more than guidance.max_cross_track "
                f"({plan.guidance.max_cross_track:g} m)")
     if mission.message:
         message += f"; {mission.message}"
     return dataclasses.replace(mission, status="off_track", message=message)
 
 
-class ClearanceWatch:
-    """The smallest clearance from the track to the hurdles over every step flown, measured in
-    flight a chunk at a time from each block's positions, so that nothing between the rows of a
-    sparse log is missed and the memory stays bounded."""
-
-    CHUNK = 8192
-
-    def __init__(self, hurdles: Sequence[Hurdle]) -> None:
-        self._hurdles = hurdles
-        self._positions = np.empty((self.CHUNK, 3))
-        self._rows = 0
-        self._seen = -1  # the last step counted
-        self._nearest = math.inf
-
-    def add(self, positions: np.ndarray, first_step: int) -> None:
-        """Count ``positions`` ((n, 3) rows of ``[x, y, altitude]``, m) of steps
-        ``first_step``, ``first_step + 1``, ...; steps counted before are skipped."""
-        skip = max(0, self._seen + 1 - first_step)
-        positions = positions[skip:]
-        step = first_step + skip
-        while len(positions):
-            take = min(len(positions), self.CHUNK - self._rows)
-            self._positions[self._rows : self._rows + take] = positions[:take]
-            self._rows += take
-            self._seen = step + take - 1
-            positions = positions[take:]
-            step += take
-            if self._rows == self.CHUNK:
-                self._measure()
-
-    def _measure(self) -> None:
-        points = self._positions[: self._rows]
-        clearance = hurdle_clearance(points[:, 0], points[:, 1], points[:, 2], self._hurdles)
-        finite = clearance[np.isfinite(clearance)]
-        if finite.size:
-            self._nearest = min(self._nearest, float(finite.min()))
-        self._rows = 0
-
-    def nearest(self) -> float | None:
-        """The smallest clearance to any hurdle so far, m (None if none was ever beside the
-        track)."""
-        if self._rows:
-            self._measure()
-        return self._nearest if math.isfinite(self._nearest) else None
-
-
-def _watch_block(watch: ClearanceWatch, simulation: Simulation) -> None:
-    """Count the positions of the block ``simulation`` flew last into ``watch``."""
-    track = simulation.block_track
-    watch.add(track, simulation.steps - (len(track) - 1))
-
-
-def _fly_guarded(simulation: Simulation, guard: BodyGuard, decision: Decision,
-                 steps: int) -> int | None:
-    """Fly ``steps`` steps of ``decision``; should the body touch a hurdle on one of them, fly
-    the block again from a checkpoint up to that step only (the log then ends at the contact,
-    the same flight bit for bit) and return the index of the hurdle, else None.  A ground crash
-    in the block goes up as it is, unless the body touched a hurdle before it."""
-    checkpoint = simulation.checkpoint()
-    ground: FlightCrashed | None = None
-    try:
-        simulation.run_leg(decision.leg, decision.since_start, steps)
-    except FlightCrashed as error:
-        ground = error
-    touched = guard.first_contact(simulation.block_track)
-    if touched is None:
-        if ground is not None:
-            raise ground
-        return None
-    row, index, _ = touched
-    simulation.restore(checkpoint)
-    if row > 0:
-        simulation.run_leg(decision.leg, decision.since_start, row)
-    return index
-
-
-def _hurdle_crash(simulation: Simulation, guard: BodyGuard, name: str) -> FlightCrashed:
-    """The crash of a body that touched hurdle ``name`` at the simulation's current state."""
+def _hurdle_crash(simulation: Simulation, radius: float, name: str) -> FlightCrashed:
+    """The crash of a body of ``radius`` that touched hurdle ``name`` at the simulation's current
+    state."""
     state = simulation.state
     position = (float(state[S.X]), float(state[S.Y]), float(-state[S.Z]) + 0.0)
     speed = float(np.linalg.norm(state[S.U : S.W + 1]))  # the rotation keeps the length
     message = (f"the body touched hurdle {name!r} at t = {simulation.time:.3f} s at "
                f"[{', '.join(f'{round(v, 3) + 0.0:.3f}' for v in position)}] m (x, y, altitude), "
-               f"at {speed:.3g} m/s (body radius {guard.radius:g} m)")
+               f"at {speed:.3g} m/s (body radius {radius:g} m)")
     return simulation.crash(FlightCrashed(message, simulation.flight(), simulation.time,
                                           position, speed, f"hurdle {name!r}"))
 
@@ -455,6 +315,136 @@ def _route_fraction(follower: WaypointFollower, state: np.ndarray) -> float:
     return (reached + along) / legs
 
 
+class _Run:
+    """One mission under way: its plan, simulation and follower, and how it stands.
+
+    The flight goes from decision to decision: :meth:`decide` lets the follower decide at the
+    current tick and says how many steps may be flown before it must be asked again (0: the
+    flight is over); the compiled guidance then flies on tick by tick until the follower acts
+    (:meth:`Simulation.run_ticks`, or a batch of missions at once), and :meth:`took` takes the
+    result in.  Whatever goes wrong is given to :meth:`failed`, which says how the mission ends.
+    """
+
+    def __init__(self, plan: Scenario, *, log_every: int | None = None,
+                 block_time: float = 1.0) -> None:
+        self.plan = plan
+        self.started = time.perf_counter()
+        self.hurdle_map = HurdleMap(plan)
+        self.avoider: Avoider | None = None
+        if plan.hurdles and plan.avoidance.method == "geometric":
+            check_route(plan, self.hurdle_map)
+            self.avoider = GeometricAvoider(self.hurdle_map, plan.avoidance.lookahead)
+        elif plan.hurdles and plan.avoidance.method == "paper":
+            self.avoider = PaperAvoider(plan)
+        self.reference = self.hurdle_map.reference_length()
+        state0 = np.zeros(S.RIGID_BODY_SIZE)
+        state0[S.X], state0[S.Y], state0[S.Z] = plan.start[0], plan.start[1], -plan.start[2]
+        vehicle = plan.build_vehicle()
+        self.simulation = Simulation(
+            vehicle, state0, controller=plan.build_controller(), environment=plan.environment,
+            dt=plan.simulation.dt, log_every=plan.log_steps() if log_every is None else log_every,
+            attitude_model=plan.simulation.attitude, sensors=plan.sensors,
+            estimator=plan.estimator)
+        self.tick = plan.guidance_steps()
+        self.follower = WaypointFollower(self.simulation, [plan.start, *plan.waypoints],
+                                         plan.guidance, tick=self.tick, avoider=self.avoider)
+        self.limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
+        # about block_time s between returns at most (1 s: Ctrl-C is heard); the follower decides
+        # at the same ticks whatever it is, since the compiled guidance returns at every tick
+        # where the follower acts
+        self.block = self.tick * max(1, round(block_time / (self.tick * plan.simulation.dt)))
+        self.radius = vehicle.contact_radius
+        self.guide = np.zeros(K.GUIDE_SIZE)
+        self.guide[K.GUIDE_BODY_RADIUS] = self.radius if plan.hurdles else 0.0
+        self.guide[K.GUIDE_NEAREST] = math.inf
+        self.held = np.zeros(len(plan.hurdles))
+        self.status: MissionStatus = "completed"
+        self.message = ""
+        self.flight: Flight | None = None  # the log, once a failure has fixed it
+        self.contact: Contact | None = None
+        self.over = False
+
+    def decide(self) -> int:
+        """The follower's decision at the current tick; returns the steps that may be flown
+        before the next one (0: the flight is over, :attr:`status` says how)."""
+        simulation = self.simulation
+        position = simulation.estimate  # guidance sees what the estimator sees
+        decision = self.follower.decide(simulation.time, (
+            float(position[S.X]), float(position[S.Y]), float(-position[S.Z])))
+        if decision is None:
+            self.over = True
+            return 0
+        if simulation.steps >= self.limit:
+            self.status = "time_limit"
+            self.message = (f"the time limit of {self.plan.simulation.time_limit:g} s ran out "
+                            f"with {len(self.follower.reached)} of {len(self.plan.waypoints)} "
+                            "waypoints reached")
+            self.over = True
+            return 0
+        self.follower.guide(self.guide, self.held)
+        return min(self.limit - simulation.steps, self.block)
+
+    def took(self, event: int, hurdle: int) -> None:
+        """Take in what the compiled guidance flew (its ``EVENT_*`` and the hurdle touched)."""
+        self.follower.absorb(self.guide)
+        if event == K.EVENT_CONTACT:
+            name = self.plan.hurdle_name(hurdle)
+            error = _hurdle_crash(self.simulation, self.radius, name)
+            self.failed(error, hurdle=name)
+
+    def failed(self, error: BaseException, hurdle: str | None = None) -> None:
+        """End the mission on ``error``: a crash (into ``hurdle``, or the ground), a numerical
+        failure, Ctrl-C, or anything else that went wrong in flight."""
+        self.over = True
+        if isinstance(error, FlightCrashed):  # a hurdle, or the ground too fast or too tilted
+            self.status = "crashed"
+            self.message = str(error)
+            self.flight = error.flight
+            self.contact = Contact(time=error.time, speed=error.speed,
+                                   position=(error.position[0], error.position[1],
+                                             error.position[2]), hurdle=hurdle)
+        elif isinstance(error, FlightDiverged):
+            self.status = "diverged"
+            self.message = str(error)
+            self.flight = error.flight
+        elif isinstance(error, KeyboardInterrupt):
+            self.status = "interrupted"
+            self.message = f"interrupted at t = {self.simulation.time:.3f} s"
+        else:  # guidance, geometry...: keep what was flown, say what failed
+            self.status = "error"
+            self.message = (f"the flight stopped at t = {self.simulation.time:.3f} s: "
+                            f"{_described(error)}")  # type: ignore[arg-type]
+
+    def ended(self) -> tuple[MissionStatus, str]:
+        """The status and message the flight ended with, before it is judged off track."""
+        if self.status == "completed" and self.follower.failure is not None:
+            return "no_route", f"stopped hovering: {self.follower.failure}"
+        return self.status, self.message
+
+    def nearest(self) -> float | None:
+        """The least clearance of the track to the hurdles over every step flown, m (None
+        without a hurdle beside the track)."""
+        nearest = float(self.guide[K.GUIDE_NEAREST])
+        return nearest if math.isfinite(nearest) else None
+
+    def mission(self, rows: tuple[np.ndarray, np.ndarray] | None = None) -> Mission:
+        """The flown mission, with its log; judged on the log's rows, or on ``rows`` (the times
+        and positions of the rows the log would hold) for a mission that kept no log."""
+        status, message = self.ended()
+        flight = self.flight if self.flight is not None else self.simulation.flight()
+        t, track = rows if rows is not None else (flight.t, _track(flight))
+        follower = self.follower
+        return _judged(Mission(
+            flight=flight, scenario=self.plan, status=status, message=message,
+            reached_times=tuple(follower.reached), finished_at=follower.finished_at,
+            wall_time_s=time.perf_counter() - self.started,
+            detections=tuple(getattr(self.avoider, "detections", ())),
+            inserted=tuple(follower.inserted), legs=tuple(follower.legs),
+            reference_length_m=self.reference,
+            cross_track_m=_cross_track(track, self.plan, follower.legs),
+            min_clearance_m=self.nearest(), contact=self.contact), t)
+
+
 def fly(scenario: Scenario | str | os.PathLike[str], *,
         progress: Progress | None = None) -> Mission:
     """Fly ``scenario`` (a :class:`Scenario`, a built-in name or a YAML path) from its start
@@ -477,97 +467,199 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
     (:class:`~quadpilot.errors.InputError`).
     """
     plan = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    started = time.perf_counter()
-    hurdle_map = HurdleMap(plan)
-    avoider: Avoider | None = None
-    if plan.hurdles and plan.avoidance.method == "geometric":
-        check_route(plan, hurdle_map)
-        avoider = GeometricAvoider(hurdle_map, plan.avoidance.lookahead)
-    elif plan.hurdles and plan.avoidance.method == "paper":
-        avoider = PaperAvoider(plan)
-    reference = hurdle_map.reference_length()
-    state0 = np.zeros(S.RIGID_BODY_SIZE)
-    state0[S.X], state0[S.Y], state0[S.Z] = plan.start[0], plan.start[1], -plan.start[2]
-    vehicle = plan.build_vehicle()
-    simulation = Simulation(vehicle, state0, controller=plan.build_controller(),
-                            environment=plan.environment, dt=plan.simulation.dt,
-                            log_every=plan.log_steps(), attitude_model=plan.simulation.attitude,
-                            sensors=plan.sensors, estimator=plan.estimator)
-    # a sparse log skips steps: the clearance is measured on every step in flight
-    watch = (ClearanceWatch(plan.hurdles) if plan.hurdles and plan.log_steps() > 1 else None)
-    guard = BodyGuard(plan.hurdles, vehicle.contact_radius) if plan.hurdles else None
-    contact: Contact | None = None
-    hit_hurdle: str | None = None  # the hurdle the body touched, if it did
-    follower = WaypointFollower(simulation, [plan.start, *plan.waypoints], plan.guidance,
-                                tick=plan.guidance_steps(), avoider=avoider)
-    limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
-    tick = plan.guidance_steps()
-    block = tick * max(1, round(1.0 / (tick * plan.simulation.dt)))  # about 1 s: Ctrl-C is heard
-    done = 0
-    status: MissionStatus = "completed"
-    message = ""
-    flight: Flight | None = None
+    run = _Run(plan)
+    simulation = run.simulation
     try:
         while True:
-            position = simulation.estimate  # guidance sees what the estimator sees
-            decision = follower.decide(simulation.time, (
-                float(position[S.X]), float(position[S.Y]), float(-position[S.Z])))
-            if decision is None:
+            budget = run.decide()
+            if budget == 0:
                 break
-            if done >= limit:
-                status = "time_limit"
-                message = (f"the time limit of {plan.simulation.time_limit:g} s ran out with "
-                           f"{len(follower.reached)} of {len(plan.waypoints)} waypoints reached")
+            run.took(*simulation.run_ticks(run.guide, run.held, run.hurdle_map.arrays, budget))
+            if run.over:
                 break
-            steps = min(decision.steps, limit - done, block)
-            if guard is None:
-                simulation.run_leg(decision.leg, decision.since_start, steps)
-            else:
-                touched = _fly_guarded(simulation, guard, decision, steps)
-                if touched is not None:
-                    hit_hurdle = plan.hurdle_name(touched)
-                    raise _hurdle_crash(simulation, guard, hit_hurdle)
-            if watch is not None:
-                _watch_block(watch, simulation)
-            done += steps
             if progress is not None:
-                progress(_route_fraction(follower, simulation.estimate))
-    except FlightCrashed as error:  # a hurdle, or the ground too fast or too tilted
-        status = "crashed"
-        message = str(error)
-        flight = error.flight
-        contact = Contact(time=error.time, speed=error.speed,
-                          position=(error.position[0], error.position[1], error.position[2]),
-                          hurdle=hit_hurdle)
-    except FlightDiverged as error:
-        status = "diverged"
-        message = str(error)
-        flight = error.flight
-    except KeyboardInterrupt:
-        status = "interrupted"
-        message = f"interrupted at t = {simulation.time:.3f} s"
-    except Exception as error:  # guidance, geometry...: keep what was flown, say what failed
-        status = "error"
-        message = f"the flight stopped at t = {simulation.time:.3f} s: {_described(error)}"
-    if status == "completed" and follower.failure is not None:
-        status = "no_route"
-        message = f"stopped hovering: {follower.failure}"
-    if flight is None:
-        flight = simulation.flight()
-    detections = tuple(getattr(avoider, "detections", ()))
-    if watch is not None:  # the block an error or Ctrl-C cut short, if not counted yet
-        _watch_block(watch, simulation)
-    elif plan.hurdles:  # a full log holds every step: measure the clearance on it, once
-        watch = ClearanceWatch(plan.hurdles)
-        watch.add(_track(flight), 0)
-    mission = _judged(Mission(
-        flight=flight, scenario=plan, status=status, message=message,
-        reached_times=tuple(follower.reached), finished_at=follower.finished_at,
-        wall_time_s=time.perf_counter() - started, detections=detections,
-        inserted=tuple(follower.inserted), legs=tuple(follower.legs),
-        reference_length_m=reference,
-        cross_track_m=_cross_track(flight, plan, follower.legs),
-        min_clearance_m=None if watch is None else watch.nearest(), contact=contact))
-    if status == "interrupted":
+                progress(_route_fraction(run.follower, simulation.estimate))
+    except (Exception, KeyboardInterrupt) as error:
+        run.failed(error)
+    mission = run.mission()
+    if mission.status == "interrupted":
         raise FlightInterrupted(mission)
     return mission
+
+
+# A batch keeps no log: one row every NO_LOG steps is never reached after the first
+NO_LOG = 2**62
+# A batch's missions return to Python at most this far apart, s (when their followers act)
+BATCH_BLOCK_TIME = 10.0
+
+
+class _Rows:
+    """The times and positions of the rows a mission's log would hold (every ``every`` steps,
+    the last good step before a failure, the final state), gathered from the positions of
+    every step that the compiled guidance writes, for a mission flown without a log."""
+
+    def __init__(self, every: int, dt: float) -> None:
+        self.every = every
+        self.dt = dt
+        self.pieces: list[np.ndarray] = []
+
+    def add(self, track: np.ndarray, first_step: int, steps: int) -> None:
+        """Keep the rows of ``track`` (its row r the state at step ``first_step + r``) among
+        its first ``steps`` that fall on the log's grid."""
+        start = (-first_step) % self.every
+        if start < steps:
+            self.pieces.append(track[start:steps:self.every].copy())
+
+    def finish(self, run: _Run, track: np.ndarray, steps: int) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+        """(t, positions) of the log rows, the mission over; ``track`` and ``steps`` are those
+        of the last block flown (its last rows give the failure's rows)."""
+        simulation = run.simulation
+        total = simulation.steps
+        pieces = list(self.pieces)
+        status = run.status
+        if status == "diverged":  # the last good step, off the grid or not, ends the log
+            if total % self.every != 0:
+                pieces.append(track[steps - 1 : steps])
+        else:
+            ground = status == "crashed" and run.contact is not None and (
+                run.contact.hurdle is None)
+            if ground and (total - 1) % self.every != 0:  # a ground crash: its step's start,
+                pieces.append(track[steps - 1 : steps])  # then the contact
+            current = simulation.state
+            pieces.append(np.array([[current[S.X], current[S.Y], -current[S.Z]]]))
+        positions = np.concatenate(pieces) if pieces else np.zeros((0, 3))
+        positions[:, 2] += 0.0  # the ground at 0, not −0, as the log gives the altitude
+        rows = len(positions)
+        t = np.minimum(np.arange(rows) * self.every, max(total - 1, 0)) * self.dt
+        t[-1] = total * self.dt
+        if run.flight is not None and status == "crashed" and run.contact is not None and (
+                run.contact.hurdle is None):
+            t[-1] = run.flight.t[-1]  # the contact, between two steps
+        return t, positions
+
+
+def fly_many(plans: Iterable[Scenario], *, slots: int = 16
+             ) -> Iterator[tuple[int, dict[str, Any] | BaseException]]:
+    """Fly many missions in lock-step and yield ``(index, summary)`` for each as it finishes
+    (``index`` its place in ``plans``; ``summary`` as :meth:`Mission.summary` gives it), or
+    ``(index, error)`` for a plan that was refused before take-off (the error
+    :func:`fly` would raise).
+
+    Up to ``slots`` missions fly at once: at each guidance decision the followers of all of them
+    decide in turn, then one parallel compiled call flies every one of them on until its own
+    follower acts again (:func:`quadpilot.core.guidance.fly_ticks_batch`); a finished mission's
+    slot takes the next plan.  No log is kept: each mission's summary is made from the same rows
+    and figures as when it is flown alone by :func:`fly`, so that it is the same, bit for bit
+    (all but ``wall_time_s``, the batch's wall time shared among the missions it flew at
+    once)."""
+    pending = iter(enumerate(plans))
+    flying: list[_Slot] = []
+    exhausted = False
+    while True:
+        while not exhausted and len(flying) < slots:
+            try:
+                index, plan = next(pending)
+            except StopIteration:
+                exhausted = True
+                break
+            try:
+                flying.append(_Slot(index, plan))
+            except Exception as error:  # refused before take-off, as fly() would refuse it
+                yield index, error
+        if not flying:
+            return
+        started = time.perf_counter()
+        ready: list[_Slot] = []
+        for slot in flying:
+            slot.budget = 0
+            if not slot.run.over:
+                try:
+                    slot.budget = slot.run.decide()
+                except Exception as error:
+                    slot.run.failed(error)
+            if slot.budget > 0:
+                ready.append(slot)
+        for sensed in (False, True):
+            group = [slot for slot in ready if slot.run.simulation.senses == sensed]
+            if group:
+                _fly_group(group, sensed)
+        share = (time.perf_counter() - started) / len(flying)
+        kept: list[_Slot] = []
+        for slot in flying:
+            slot.wall_time += share
+            if slot.budget == 0 or slot.run.over:
+                yield slot.index, slot.summary()
+            else:
+                kept.append(slot)
+        flying = kept
+
+
+class _Slot:
+    """A mission flown in a batch: its run, and the rows its log would hold."""
+
+    def __init__(self, index: int, plan: Scenario) -> None:
+        self.index = index
+        self.run = _Run(plan, log_every=NO_LOG, block_time=BATCH_BLOCK_TIME)
+        self.rows = _Rows(plan.log_steps(), plan.simulation.dt)
+        self.budget = 0
+        self.wall_time = 0.0
+        self.track = np.zeros((1, 3))
+        self.track_steps = 0
+
+    def summary(self) -> dict[str, Any]:
+        times, positions = self.rows.finish(self.run, self.track, self.track_steps)
+        mission = dataclasses.replace(self.run.mission((times, positions)),
+                                      wall_time_s=self.wall_time)
+        if mission.status == "interrupted":
+            raise FlightInterrupted(mission)
+        return summarize(mission, times, positions, mission.flight.aggregates)
+
+
+def _fly_group(group: list[_Slot], sensed: bool) -> None:
+    """One parallel compiled call for ``group`` (all with sensors, or all without), each on
+    until its follower acts; then each takes in what it flew."""
+    count = len(group)
+    simulations = [slot.run.simulation for slot in group]
+    hurdles = [slot.run.hurdle_map.arrays for slot in group]
+    most_hurdles = max(len(arrays.sizes) for arrays in hurdles)
+    most_points = max((arrays.rings.shape[1] for arrays in hurdles), default=1)
+    rings = np.zeros((count, most_hurdles, max(most_points, 1), 2))
+    sizes = np.zeros((count, most_hurdles), dtype=np.int64)
+    tops = np.full((count, most_hurdles), -math.inf)  # a padding entry is below everything
+    grown_tops = np.full((count, most_hurdles), -math.inf)
+    boxes = np.zeros((count, most_hurdles, 4))
+    held = np.zeros((count, most_hurdles))
+    for j, (arrays, slot) in enumerate(zip(hurdles, group, strict=True)):
+        used = len(arrays.sizes)
+        rings[j, :used, : arrays.rings.shape[1]] = arrays.rings
+        sizes[j, :used] = arrays.sizes
+        tops[j, :used] = arrays.tops
+        grown_tops[j, :used] = arrays.grown_tops
+        boxes[j, :used] = arrays.boxes
+        held[j, :used] = slot.run.held
+    budgets = np.array([slot.budget for slot in group], dtype=np.int64)
+    tracks = np.empty((count, int(budgets.max()) + 1, 3))
+    kernel = simulations[0].kernel_arrays(simulations)
+    scratch = [np.empty((count, 3, *shape)) for shape in kernel.log_shapes]
+    guides = np.array([slot.run.guide for slot in group])
+    final = np.empty((count, S.SIZE))
+    result = np.zeros((count, K.RESULT_SIZE), dtype=np.int64)
+    batch = K.fly_ticks_batch_sensing if sensed else K.fly_ticks_batch
+    batch(kernel.states, kernel.steps, kernel.dts, kernel.params, kernel.gains, kernel.memory,
+          kernel.air, kernel.sensing, budgets, NO_LOG, guides, held, rings, sizes, tops,
+          grown_tops, boxes, *scratch, tracks, kernel.aggregates, final, result)
+    for j, slot in enumerate(group):
+        run = slot.run
+        first_step = run.simulation.steps
+        run.guide[:] = guides[j]
+        steps = int(result[j, K.RESULT_STEPS])
+        try:
+            simulations[j].take_batch(kernel, j, scratch, result[j], final[j], guides[j])
+            run.took(int(result[j, K.RESULT_EVENT]), int(result[j, K.RESULT_HURDLE]))
+        except Exception as error:
+            run.failed(error, hurdle=None)
+        finally:
+            slot.rows.add(tracks[j], first_step, min(steps, int(result[j, K.RESULT_TRACK])))
+            slot.track = tracks[j].copy()
+            slot.track_steps = steps

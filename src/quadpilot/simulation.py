@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -14,11 +15,13 @@ from quadpilot.aerodynamics import write_aerodynamics_params
 from quadpilot.control import ControlLaw, Controller
 from quadpilot.core import estimation as _estimation
 from quadpilot.core import gains as G
+from quadpilot.core import guidance as _guidance
 from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core import trajectory as T
 from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
 from quadpilot.core.dynamics import quaternion_from_euler
+from quadpilot.core.guidance import HurdleArrays
 from quadpilot.core.loop import (
     AGG_ESTIMATE_ATTITUDE2,
     AGG_ESTIMATE_HORIZONTAL2,
@@ -391,6 +394,24 @@ def flight_aggregates(aggregates: np.ndarray, dt: float) -> dict[str, float]:
 
 
 @dataclass(frozen=True)
+class KernelArrays:
+    """Simulations stacked for a batched call (:meth:`Simulation.kernel_arrays`): one row each
+    of the state, step count, step, parameters, gains and memories, and the shapes of a log
+    row's arrays."""
+
+    states: np.ndarray
+    steps: np.ndarray
+    dts: np.ndarray
+    params: np.ndarray
+    gains: np.ndarray
+    memory: np.ndarray
+    air: np.ndarray
+    sensing: np.ndarray
+    aggregates: np.ndarray
+    log_shapes: tuple[tuple[int, ...], ...]
+
+
+@dataclass(frozen=True)
 class SimulationCheckpoint:
     """A :class:`Simulation`'s state between blocks (see :meth:`Simulation.checkpoint`)."""
 
@@ -737,14 +758,19 @@ class Simulation:
             self._last = (end, POSITION_MODE)
         else:
             self._last = (rows[-1].copy(), kernel_mode)
+        if status == S.STATUS_CRASHED and track is not None:  # the contact ends the track
+            track[done] = (final[S.X], final[S.Y], -final[S.Z])
+            self._track_rows = done + 1
+        self._settle(done, status, final)
+
+    def _settle(self, done: int, status: int, final: np.ndarray) -> None:
+        """Take in a block that flew ``done`` steps and ended with the kernel's ``status`` in
+        ``final``: advance, or stop with the failure raised (the log up to it attached)."""
         if status == S.STATUS_OK:
-            self._steps += n_steps
+            self._steps += done
             self._current = final
             return
         if status == S.STATUS_CRASHED:  # the contact is a state of the flight: it ends there
-            if track is not None:
-                track[done] = (final[S.X], final[S.Y], -final[S.Z])
-                self._track_rows = done + 1
             self._steps += done
             self._current = final
             self._failure = ground_crash(self.vehicle, self._aggregates, self.dt, final,
@@ -755,6 +781,85 @@ class Simulation:
         self._current = self._states[self._rows - 1].copy()
         self._failure = flight_diverged(status, failed_at, final, self._log(complete=False))
         raise self._failure
+
+    def run_ticks(self, guide: np.ndarray, held: np.ndarray, hurdles: HurdleArrays,
+                  budget: int) -> tuple[int, int]:
+        """Fly up to ``budget`` steps of a mission tick by tick until its waypoint follower acts
+        (:func:`quadpilot.core.guidance.fly_ticks`, with ``guide`` and ``held`` from the
+        follower and the packed ``hurdles``); afterwards :attr:`block_track` holds the position
+        of every step flown.  Returns (``EVENT_*``, the hurdle the body touched or -1); raises as
+        :meth:`run` does when the flight fails."""
+        if self._failure is not None:
+            raise InputError(f"the simulation has stopped: {self._failure}")
+        first = self._rows
+        self._grow(first + -(-budget // self.log_every) + 1)
+        if self._track.shape[0] < budget + 1:
+            self._track = np.empty((max(budget + 1, 2 * self._track.shape[0]), 3))
+        final = np.empty(S.SIZE)
+        result = np.zeros(_guidance.RESULT_SIZE, dtype=np.int64)
+        kernel = _guidance.fly_ticks_sensing if self._sensed else _guidance.fly_ticks
+        kernel(self._current, self._steps, self.dt, self._params, self._gains, self._memory,
+               self._air, self._sensing, budget, self.log_every, guide, held, *hurdles,
+               self._states[first:], self._references[first:], self._inputs[first:],
+               self._rotor_commands[first:], self._saturated[first:], self._winds[first:],
+               self._estimates[first:], self._samples[first:], self._track, self._aggregates,
+               final, result)
+        return self.take_ticks(result, final, guide, first)
+
+    @property
+    def senses(self) -> bool:
+        """Whether sensors are simulated (the loop then flies with them and an estimator)."""
+        return self._sensed
+
+    @staticmethod
+    def kernel_arrays(simulations: Sequence[Simulation]) -> KernelArrays:
+        """The state of each of ``simulations`` stacked for one batched call of the compiled
+        guidance (:func:`quadpilot.core.guidance.fly_ticks_batch`); all sense or none does."""
+        first = simulations[0]
+        return KernelArrays(
+            states=np.array([simulation._current for simulation in simulations]),
+            steps=np.array([simulation._steps for simulation in simulations], dtype=np.int64),
+            dts=np.array([simulation.dt for simulation in simulations]),
+            params=np.array([simulation._params for simulation in simulations]),
+            gains=np.array([simulation._gains for simulation in simulations]),
+            memory=np.array([simulation._memory for simulation in simulations]),
+            air=np.array([simulation._air for simulation in simulations]),
+            sensing=np.array([simulation._sensing for simulation in simulations]).reshape(
+                len(simulations), -1),
+            aggregates=np.array([simulation._aggregates for simulation in simulations]),
+            log_shapes=((S.SIZE,), (6,), (4,), (4,), (), (3,), (first._estimate_columns,),
+                        (first._sample_columns,)))
+
+    def take_batch(self, kernel: KernelArrays, index: int, logs: Sequence[np.ndarray],
+                   result: np.ndarray, final: np.ndarray, guide: np.ndarray) -> tuple[int, int]:
+        """Take in what row ``index`` of a batched call flew (:meth:`kernel_arrays`; ``logs``
+        the call's scratch log, in the order of the log arrays): as :meth:`take_ticks`."""
+        self._memory[:] = kernel.memory[index]
+        self._air[:] = kernel.air[index]
+        self._sensing[:] = kernel.sensing[index]
+        self._aggregates[:] = kernel.aggregates[index]
+        first = self._rows
+        logged = int(result[_guidance.RESULT_ROWS])
+        self._grow(first + logged + 1)
+        for log, mine in zip(logs, (self._states, self._references, self._inputs,
+                                    self._rotor_commands, self._saturated, self._winds,
+                                    self._estimates, self._samples), strict=True):
+            mine[first : first + logged] = log[index, :logged]
+        return self.take_ticks(result, final, guide, first)
+
+    def take_ticks(self, result: np.ndarray, final: np.ndarray, guide: np.ndarray, first: int
+                   ) -> tuple[int, int]:
+        """Take in what :func:`~quadpilot.core.guidance.fly_ticks` flew (its ``result`` and
+        ``final``, from log row ``first``): see :meth:`run_ticks`."""
+        self._rows = first + int(result[_guidance.RESULT_ROWS])
+        self._track_rows = int(result[_guidance.RESULT_TRACK])
+        end = np.zeros(SETPOINT_SIZE)
+        T.leg_setpoint(guide[_guidance.GUIDE_LEG : _guidance.GUIDE_LEG + SETPOINT_SIZE],
+                       float(guide[_guidance.GUIDE_LAST_TIME]), end)
+        self._last = (end, POSITION_MODE)
+        self._settle(int(result[_guidance.RESULT_STEPS]), int(result[_guidance.RESULT_STATUS]),
+                     final.copy())
+        return int(result[_guidance.RESULT_EVENT]), int(result[_guidance.RESULT_HURDLE])
 
     def _log(self, complete: bool) -> Flight:
         """The logged rows as a :class:`Flight`; with ``complete``, plus the current state with

@@ -17,6 +17,7 @@ import shapely.ops
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from quadpilot.core.guidance import HurdleArrays, segment_distance
 from quadpilot.guidance.reference import reference_length
 from quadpilot.scenario import Scenario
 
@@ -58,6 +59,7 @@ class HurdleMap:
         self.tops = [math.inf if hurdle.height is None else hurdle.height + self.clearance
                      for hurdle in scenario.hurdles]
         self._cache: dict[tuple[int, ...], Obstacles] = {}
+        self.arrays = pack_hurdles(scenario, self.tops)
 
     def relevant(self, lowest_altitude: float) -> tuple[int, ...]:
         """The hurdles that reach above ``lowest_altitude`` (top plus clearance): a leg whose
@@ -109,8 +111,10 @@ class HurdleMap:
             and self._bounds[i][1] - high_y < reach and low_y - self._bounds[i][3] < reach))
         if not hurdles:
             return math.inf, []
-        line = shapely.LineString([start, end]) if start != end else shapely.Point(start)
-        distances = [float(shapely.distance(line, self.footprints[i])) for i in hurdles]
+        # measured as the compiled guidance measures (quadpilot.core.guidance.segment_distance)
+        distances = [float(segment_distance(start[0], start[1], end[0], end[1],
+                                            self.arrays.rings[i], int(self.arrays.sizes[i])))
+                     for i in hurdles]
         least = min(distances)
         return least, [i for i, d in zip(hurdles, distances, strict=True) if d <= least + 1e-3]
 
@@ -173,6 +177,24 @@ class HurdleMap:
         the hurdles grown by true circular buffers, computed independently of this planner (see
         :func:`quadpilot.guidance.reference.reference_length`)."""
         return reference_length(self.scenario)
+
+
+def pack_hurdles(scenario: Scenario, grown_tops: Sequence[float]) -> HurdleArrays:
+    """The scenario's hurdles packed for the compiled guidance (:class:`HurdleArrays`), with
+    ``grown_tops`` their heights plus the clearance."""
+    hurdles = scenario.hurdles
+    most = max((len(hurdle.vertices) for hurdle in hurdles), default=0) + 1
+    rings = np.zeros((len(hurdles), most, 2))
+    sizes = np.zeros(len(hurdles), dtype=np.int64)
+    boxes = np.zeros((len(hurdles), 4))
+    for index, hurdle in enumerate(hurdles):
+        ring = np.array([*hurdle.vertices, hurdle.vertices[0]], dtype=np.float64)
+        rings[index, : len(ring)] = ring
+        sizes[index] = len(ring)
+        boxes[index] = hurdle.polygon().bounds
+    tops = np.array([math.inf if hurdle.height is None else hurdle.height for hurdle in hurdles],
+                    dtype=np.float64)
+    return HurdleArrays(rings, sizes, tops, np.asarray(grown_tops, dtype=np.float64), boxes)
 
 
 def grow(footprint: shapely.Polygon, distance: float) -> shapely.Polygon:
@@ -244,14 +266,16 @@ def paper_lookahead(current: Point, previous: Point, distance: float) -> Point |
 
     Where the path gradient is undefined (x does not change: the path is parallel to the y axis)
     the point is taken straight along the motion.  None when the vehicle has not moved."""
+    # the same arithmetic as the compiled guidance's (quadpilot.core.guidance.paper_lookahead)
     dx = current[0] - previous[0]
     dy = current[1] - previous[1]
-    if math.hypot(dx, dy) < 1e-9:
+    if math.sqrt(dx * dx + dy * dy) < 1e-9:
         return None
     if abs(dx) < 1e-12:  # the path is parallel to the y axis: eq. 16 is undefined
-        return current[0], current[1] + math.copysign(distance, dy)
+        return current[0], current[1] + (distance if dy >= 0.0 else -distance)
     gradient = dy / dx  # m_path
-    xn = current[0] + math.copysign(distance / math.sqrt(gradient * gradient + 1.0), dx)
+    step = distance / math.sqrt(gradient * gradient + 1.0)
+    xn = current[0] + (step if dx >= 0.0 else -step)
     return xn, gradient * (xn - current[0]) + current[1]
 
 

@@ -9,7 +9,9 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
+from quadpilot.core import guidance as K
 from quadpilot.core import trajectory as T
+from quadpilot.core.control import SETPOINT_SIZE
 from quadpilot.guidance.avoidance import (
     HurdleMap,
     paper_detect,
@@ -24,8 +26,8 @@ Point3 = tuple[float, float, float]
 
 # After a stop the avoider asked for, the follower waits until the vehicle moves slower than
 # SETTLED_SPEED (m/s), or SETTLE_TIME seconds have passed, before it plans from where it is.
-SETTLED_SPEED = 0.1
-SETTLE_TIME = 3.0
+SETTLED_SPEED = K.SETTLED_SPEED
+SETTLE_TIME = K.SETTLE_TIME
 # A replan in flight counts as progress when the way left to the waypoint is this much shorter
 # than at the last one that did, m.
 PROGRESS = 1.0
@@ -88,6 +90,13 @@ def _along(start: Point3, route: list[tuple[float, float]], end_altitude: float)
     return points
 
 
+def _distance(a: Point3, b: Point3) -> float:
+    """The distance between two points, m, computed as the compiled guidance computes it
+    (:func:`quadpilot.core.guidance.distance3`), so that both take the same decisions."""
+    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
 @dataclass(frozen=True)
 class GiveUp:
     """What an avoider's ``monitor`` returns to end the flight: stop, hover, and report
@@ -127,7 +136,7 @@ class GeometricAvoider:
     replans: int = field(init=False, default=0)  # in flight, in all
     stalls: int = field(init=False, default=0)  # replans without progress, this waypoint
     _way_left: float = field(init=False, default=math.inf)  # at the last replan with progress
-    _fire_below: float | None = field(init=False, default=None)  # None: armed at the band
+    fire_below: float | None = field(init=False, default=None)  # None: armed at the band
 
     @property
     def band(self) -> float:
@@ -152,20 +161,18 @@ class GeometricAvoider:
 
     def monitor(self, now: float, position: Point3, previous: Point3, leg_end: Point3,
                 target: Point3) -> list[Point3] | GiveUp | None:
-        ahead_x, ahead_y = leg_end[0] - position[0], leg_end[1] - position[1]
-        distance = math.hypot(ahead_x, ahead_y)
-        reach = min(self.lookahead, distance)
         here = (position[0], position[1])
-        point = here if distance < 1e-6 else (position[0] + ahead_x / distance * reach,
-                                              position[1] + ahead_y / distance * reach)
+        # the compiled guidance's own look-ahead, so that both see the same point
+        point = K.geometric_lookahead(position[0], position[1], leg_end[0], leg_end[1],
+                                      self.lookahead)
         hurdles = self.map.relevant(min(position[2], leg_end[2]))
         nearest, near = self.map.clearance_ahead(here, point, hurdles)
         if nearest >= self.map.clearance:
-            self._fire_below = None  # back beyond the clearance: watch again
+            self.fire_below = None  # back beyond the clearance: watch again
             return None
-        if nearest >= (self.band if self._fire_below is None else self._fire_below):
+        if nearest >= (self.band if self.fire_below is None else self.fire_below):
             return None
-        self._fire_below = max(nearest - 0.25 * self.map.clearance, 1e-6)
+        self.fire_below = max(nearest - 0.25 * self.map.clearance, 1e-6)
         self.detections.append(Detection(now, position, tuple(near), point))
         self.replans += 1
         way_left = self._way_left_from(here, (target[0], target[1]), hurdles)
@@ -193,7 +200,7 @@ class GeometricAvoider:
     def reached(self, waypoint: int) -> None:
         self.stalls = 0
         self._way_left = math.inf
-        self._fire_below = None  # a new leg is watched at the band again
+        self.fire_below = None  # a new leg is watched at the band again
 
 
 @dataclass
@@ -222,7 +229,7 @@ class PaperAvoider:
                                 self.scenario.avoidance.lookahead)
         if point is None:
             return None
-        detection = paper_detect(point, self.scenario, self.held)
+        detection = paper_detect(point, self.scenario, self.held, K.PAPER_THRESHOLD)
         if detection is None:
             return None
         self.held.add(detection.hurdle)
@@ -374,7 +381,7 @@ class WaypointFollower:
         # has not come to its leg's end (a push may hold it off the end, in the clearance band)
         watching = not arrived or (
             self.avoider is not None and self.avoider.watches_until_reached
-            and math.dist(position, self._leg_end) > self.guidance.acceptance_radius)
+            and _distance(position, self._leg_end) > self.guidance.acceptance_radius)
         if self.avoider is not None and self._stopping is None and watching:
             points = self.avoider.monitor(now, position, previous, self._leg_end, self.target)
             if points is not None:
@@ -388,7 +395,7 @@ class WaypointFollower:
                 return self._hover(now)
         if arrived:
             if self._stopping is not None:
-                speed = math.dist(position, previous) / (self.tick * dt)
+                speed = _distance(position, previous) / (self.tick * dt)
                 if speed > SETTLED_SPEED and now < self._arrival + SETTLE_TIME - 0.5 * dt:
                     return self._hover(now)  # let the vehicle come to rest first
                 # at rest after a stop: fly what the avoider asked for
@@ -408,7 +415,7 @@ class WaypointFollower:
                     self.inserted.extend(points[:-1])
                     self._queue = list(points)
                     self._start_leg(self._leg_end, self._queue.pop(0), now)
-            elif math.dist(position, self._leg_end) <= self.guidance.acceptance_radius:
+            elif _distance(position, self._leg_end) <= self.guidance.acceptance_radius:
                 if self._hold_until is None:
                     self._hold_until = now + (self.guidance.hold if not self._queue else 0.0)
                     if not self._queue:
@@ -440,3 +447,58 @@ class WaypointFollower:
         tick_time = self.tick * dt
         ticks = max(1, math.ceil((self._arrival - now) / tick_time - 1e-9))
         return Decision(self._leg, now - self._leg_started, ticks * self.tick)
+
+    def guide(self, guide: np.ndarray, held: np.ndarray) -> None:
+        """Write the follower's state between decisions into ``guide`` (``GUIDE_*`` of
+        :mod:`quadpilot.core.guidance`, the mission's own entries left as they are) and the
+        paper avoider's held hurdles into ``held``, for the compiled guidance to fly on until the
+        follower acts again."""
+        guide[K.GUIDE_LEG : K.GUIDE_LEG + SETPOINT_SIZE] = self._leg
+        guide[K.GUIDE_LEG_STARTED] = self._leg_started
+        guide[K.GUIDE_ARRIVAL] = self._arrival
+        over = self.finished_at is not None or self.failure is not None
+        guide[K.GUIDE_FINISHED] = 1.0 if over else 0.0
+        guide[K.GUIDE_END] = (self.finished_at if self.finished_at is not None
+                              else self._failed_at)
+        guide[K.GUIDE_FINAL_HOVER] = self.guidance.final_hover
+        guide[K.GUIDE_LANDING] = 1.0 if self._landing else 0.0
+        guide[K.GUIDE_STOPPING] = 0.0 if self._stopping is None else 1.0
+        guide[K.GUIDE_HOLD_UNTIL] = math.nan if self._hold_until is None else self._hold_until
+        guide[K.GUIDE_LEG_END : K.GUIDE_LEG_END + 3] = self._leg_end
+        guide[K.GUIDE_ACCEPTANCE] = self.guidance.acceptance_radius
+        guide[K.GUIDE_TICK] = self.tick
+        if self._previous is None:
+            guide[K.GUIDE_HAS_PREVIOUS] = 0.0
+        else:
+            guide[K.GUIDE_PREVIOUS : K.GUIDE_PREVIOUS + 3] = self._previous
+            guide[K.GUIDE_HAS_PREVIOUS] = 1.0
+        held[:] = 0.0
+        avoider = self.avoider
+        guide[K.GUIDE_UNTIL_REACHED] = 1.0 if (avoider is not None
+                                               and avoider.watches_until_reached) else 0.0
+        if avoider is None:
+            guide[K.GUIDE_MONITOR] = K.MONITOR_NONE
+        elif isinstance(avoider, GeometricAvoider):
+            guide[K.GUIDE_MONITOR] = K.MONITOR_GEOMETRIC
+            guide[K.GUIDE_LOOKAHEAD] = avoider.lookahead
+            guide[K.GUIDE_CLEARANCE] = avoider.map.clearance
+            guide[K.GUIDE_BAND] = avoider.band
+            guide[K.GUIDE_FIRE_BELOW] = (math.nan if avoider.fire_below is None
+                                         else avoider.fire_below)
+        elif isinstance(avoider, PaperAvoider):
+            guide[K.GUIDE_MONITOR] = K.MONITOR_PAPER
+            guide[K.GUIDE_LOOKAHEAD] = avoider.scenario.avoidance.lookahead
+            for index in avoider.held:
+                held[index] = 1.0
+        else:  # an avoider of the caller's own: it is asked in Python at every tick
+            guide[K.GUIDE_MONITOR] = K.MONITOR_PYTHON
+
+    def absorb(self, guide: np.ndarray) -> None:
+        """Take back what the compiled guidance changed while flying on (:meth:`guide`): the
+        position at the last tick, and the geometric avoider's threshold."""
+        if guide[K.GUIDE_HAS_PREVIOUS] != 0.0:
+            self._previous = (float(guide[K.GUIDE_PREVIOUS]), float(guide[K.GUIDE_PREVIOUS + 1]),
+                              float(guide[K.GUIDE_PREVIOUS + 2]))
+        if isinstance(self.avoider, GeometricAvoider):
+            below = float(guide[K.GUIDE_FIRE_BELOW])
+            self.avoider.fire_below = None if math.isnan(below) else below
