@@ -149,31 +149,37 @@ SUMMARY_FIELDS = (
 def _set_path(data: Any, path: str, value: Any) -> None:
     """Set the field at dotted ``path`` (list indices as numbers) in plain scenario data.
 
-    A vehicle given as a preset name becomes ``{preset: name}`` so that its fields can be set;
-    missing mapping keys are created (controller overrides are sparse), and so is a section that
-    is null (``environment.wind.speed`` on a scenario in still air makes a wind of that speed,
-    ``vehicle.aerodynamics.body_drag`` on a drag-free vehicle that body drag alone); a key the
-    scenario does not have is then reported by the scenario's own validation."""
+    A section given by its short form, a name, becomes its mapping so that its fields can be
+    set: a vehicle or sensors preset name ``{preset: name}``, an estimator type ``{type: name}``
+    (also where an earlier grid or vary path gave the name); missing mapping keys are created
+    (controller overrides are sparse), and so is a section that is null (``environment.wind.speed``
+    on a scenario in still air makes a wind of that speed, ``vehicle.aerodynamics.body_drag`` on
+    a drag-free vehicle that body drag alone); a key the scenario does not have is then reported
+    by the scenario's own validation."""
     keys: list[Any] = [int(key) if key.isdigit() else key for key in path.split(".")]
-    if keys[0] == "vehicle" and len(keys) > 1 and isinstance(data.get("vehicle"), str):
-        data["vehicle"] = {"preset": data["vehicle"]}
+    short_forms = {"vehicle": "preset", "sensors": "preset", "estimator": "type"}
+    if keys[0] in short_forms and len(keys) > 1 and isinstance(data.get(keys[0]), str):
+        data[keys[0]] = {short_forms[keys[0]]: data[keys[0]]}
     target = data
-    for depth, key in enumerate(keys[:-1]):
-        if isinstance(target, dict) and isinstance(key, str):
-            if key not in target:
-                target[key] = {}
-            elif target[key] is None:
-                target[key] = _empty_section(tuple(keys[:depth + 1]))
-            target = target[key]
-        elif isinstance(target, list) and isinstance(key, int) and 0 <= key < len(target):
-            target = target[key]
-        else:
-            raise InputError(f"path {path!r}: there is no {key!r} there")
-    last = keys[-1]
-    in_list = isinstance(target, list) and isinstance(last, int) and 0 <= last < len(target)
-    if not (in_list or (isinstance(target, dict) and isinstance(last, str))):
-        raise InputError(f"path {path!r}: there is no {last!r} there")
-    target[last] = value
+    for depth, key in enumerate(keys):
+        in_mapping = isinstance(target, dict) and isinstance(key, str)
+        if not (in_mapping or (isinstance(target, list) and isinstance(key, int)
+                               and 0 <= key < len(target))):
+            where = ".".join(map(str, keys[:depth])) or "the scenario"
+            there = (f"{where} has {len(target)} item{'s' * (len(target) != 1)}"
+                     if isinstance(target, list) else
+                     f"{where} is a mapping of fields" if isinstance(target, dict) else
+                     f"{where} is {target!r}, not a mapping of fields")
+            raise InputError(f"path {path!r}: there is no {key!r} there ({there})")
+        if depth == len(keys) - 1:
+            target[key] = value
+            return
+        if in_mapping and target.get(key) is None:
+            if isinstance(keys[depth + 1], int):  # a list item: no list to make it in
+                raise InputError(f"path {path!r}: there is no {keys[depth + 1]!r} there "
+                                 f"({'.'.join(map(str, keys[:depth + 1]))} has no items)")
+            target[key] = {} if key not in target else _empty_section(tuple(keys[:depth + 1]))
+        target = target[key]
 
 
 def _empty_section(keys: tuple[Any, ...]) -> dict[str, Any]:
