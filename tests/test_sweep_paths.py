@@ -386,6 +386,42 @@ def test_the_other_fields(base: dict[str, Any], path: str, value: Any) -> None:
     assert (list(target) if isinstance(target, tuple) else target) == value
 
 
+# -- offsets: added to the value the base scenario flies, written out or not -----------------
+
+
+@pytest.mark.parametrize(("base", "path", "value"), [
+    pytest.param(loaded(CALM), "vehicle.mass", 0.468, id="preset-vehicle"),  # by its name
+    pytest.param(CALM, "vehicle.mass", 0.468, id="default-vehicle"),
+    pytest.param(loaded({**CALM, "vehicle": "crazyflie2"}), "vehicle.mass", 0.027,
+                 id="crazyflie"),
+    pytest.param(loaded(PAPER), "controller.position.kp", 0.586, id="paper-gain"),
+    pytest.param(loaded(CALM), "controller.position.kp", 0.586, id="default-gain"),
+    pytest.param(loaded(TYPICAL), "sensors.gps.horizontal_noise", 0.5, id="typical-loaded"),
+    pytest.param(TYPICAL, "sensors.gps.horizontal_noise", 0.5, id="typical-raw"),
+    pytest.param(loaded(CALM), "sensors.gps.horizontal_noise", 0.0, id="ideal"),
+    pytest.param(loaded(WINDY), "environment.wind.speed", 2.0, id="written-out"),
+])
+def test_an_offset_adds_to_the_value_the_base_flies(base: dict[str, Any], path: str,
+                                                    value: float) -> None:
+    plan, _, values = flown(base, vary={path: {"offset": {"uniform": {"low": 0.01,
+                                                                      "high": 0.01}}}})
+    assert values[path] == pytest.approx(value + 0.01)
+    target: Any = plan.build_vehicle() if path.startswith("vehicle.") else (
+        plan.build_controller() if path.startswith("controller.") else plan)
+    for key in path.split(".")[1 if path.startswith(("vehicle.", "controller.")) else 0:]:
+        target = getattr(target, key)
+    assert target == pytest.approx(value + 0.01)
+
+
+def test_an_offset_follows_the_preset_of_the_grid_cell() -> None:
+    for index, noise in enumerate([0.0, 0.5]):
+        _, _, values = flown(loaded(CALM), grid={"sensors.preset": ["ideal", "typical"]},
+                             vary={"sensors.gps.horizontal_noise": {
+                                 "offset": {"uniform": {"low": 0.1, "high": 0.1}}}},
+                             index=index)
+        assert values["sensors.gps.horizontal_noise"] == pytest.approx(noise + 0.1)
+
+
 # -- a misspelt path: refused before anything runs -------------------------------------------
 
 

@@ -192,13 +192,39 @@ def _empty_section(keys: tuple[Any, ...]) -> dict[str, Any]:
 
 
 def _get_path(data: Any, path: str) -> Any:
+    """The value at dotted ``path`` in plain scenario data; where the data does not write it out
+    (a vehicle by its preset name, the gains of a controller preset or of the vehicle's default
+    one, sensors written as their preset and what differs from it), the value the scenario
+    flies, read from its built objects; None where there is none (a field of a wind in still
+    air) or the data is no valid scenario."""
+    keys = path.split(".")
     target = data
-    for key in path.split("."):
+    for key in keys:
         try:
             target = target[int(key)] if key.isdigit() else target[key]
         except (KeyError, IndexError, TypeError):
+            break
+    else:
+        return target
+    if keys[0] not in Scenario.model_fields:
+        return None
+    try:
+        scenario = Scenario.model_validate(data)
+        built: Any = (scenario.build_vehicle() if keys[0] == "vehicle" else
+                      scenario.build_controller() if keys[0] == "controller" else
+                      getattr(scenario, keys[0]))
+    except (QuadpilotError, ValueError):  # a pydantic.ValidationError is a ValueError
+        return None
+    for key in keys[1:]:
+        if isinstance(built, list | tuple) and key.isdigit() and int(key) < len(built):
+            built = built[int(key)]
+        elif isinstance(built, BaseModel) and key in type(built).model_fields:
+            built = getattr(built, key)
+        else:
             return None
-    return target
+    if isinstance(built, BaseModel):
+        return built.model_dump(mode="json")
+    return json.loads(json.dumps(built))  # plain data: a tuple as a list
 
 
 def grid_cells(sweep: Sweep) -> list[tuple[Any, ...]]:
