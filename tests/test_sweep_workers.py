@@ -25,16 +25,16 @@ KILLER = textwrap.dedent(
 
     import quadpilot.mission
 
-    _fly = quadpilot.mission.fly
+    _start = quadpilot.mission._Run.__init__
 
 
-    def fly(scenario, **options):
+    def start(run, scenario, **options):  # every mission, alone or in a batch, starts here
         if scenario.guidance.final_hover == 0.7:
             os.kill(os.getpid(), signal.SIGKILL)
-        return _fly(scenario, **options)
+        _start(run, scenario, **options)
 
 
-    quadpilot.mission.fly = fly
+    quadpilot.mission._Run.__init__ = start
 
     if __name__ == "__main__":
         from quadpilot.sweep import read_results, run_sweep

@@ -35,7 +35,7 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Generator, Iterable, Iterator, Mapping
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as wait_for
@@ -52,7 +52,7 @@ from quadpilot._types import Number
 from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
-from quadpilot.mission import ESTIMATION_FIELDS, fly
+from quadpilot.mission import ESTIMATION_FIELDS, fly, fly_many
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.sensors import SECTIONS as SENSOR_SECTIONS
@@ -280,30 +280,89 @@ def _wind_seed(data: Mapping[str, Any]) -> Any:
     return wind.get("seed") if isinstance(wind, dict) else None
 
 
-def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]:
-    """Fly run ``index`` and return its row of the results table (it never raises for a bad
-    draw or a failed flight: the row says what happened)."""
+def _drawn(sweep: Sweep, base: Mapping[str, Any], index: int
+           ) -> tuple[dict[str, Any], Scenario | None]:
+    """Run ``index``'s row so far (its draws and seeds, or its ``invalid`` status) and its
+    scenario (None when the draw is not a valid scenario)."""
     row: dict[str, Any] = {"run": index}
     try:
         data, values = draw_run(sweep, base, index)
     except InputError as error:
-        return {**row, "status": "invalid", "error": str(error)}
+        return {**row, "status": "invalid", "error": str(error)}, None
     row.update(values)
     row["wind_seed"] = _wind_seed(data)
     row["sensor_seed"] = _sensor_seed(data)
     try:
-        scenario = Scenario.model_validate(data)
-        summary = fly(scenario).summary()
+        return row, Scenario.model_validate(data)
     except pydantic.ValidationError as error:
-        return {**row, "status": "invalid", "error": describe_validation_error(error, "run")}
+        return {**row, "status": "invalid", "error": describe_validation_error(error, "run")}, None
     except QuadpilotError as error:
-        return {**row, "status": "invalid", "error": str(error)}
-    except Exception as error:  # a bug must not stop the other runs; the row keeps the reason
-        return {**row, "status": "error", "error": f"{type(error).__name__}: {error}"}
-    row.update({name: summary[name] for name in SUMMARY_FIELDS})
-    row["status"] = summary["status"]
-    row["error"] = summary["reason"]
+        return {**row, "status": "invalid", "error": str(error)}, None
+
+
+def _flown(row: dict[str, Any], outcome: dict[str, Any] | BaseException) -> dict[str, Any]:
+    """The row of a run whose mission gave ``outcome``: its summary, or the error it was
+    refused (or failed) with."""
+    if isinstance(outcome, QuadpilotError):  # refused before take-off: a route no one can fly
+        return {**row, "status": "invalid", "error": str(outcome)}
+    if isinstance(outcome, BaseException):  # a bug must not stop the other runs
+        return {**row, "status": "error", "error": f"{type(outcome).__name__}: {outcome}"}
+    row.update({name: outcome[name] for name in SUMMARY_FIELDS})
+    row["status"] = outcome["status"]
+    row["error"] = outcome["reason"]
     return row
+
+
+def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]:
+    """Fly run ``index`` alone and return its row of the results table (it never raises for a
+    bad draw or a failed flight: the row says what happened)."""
+    row, scenario = _drawn(sweep, base, index)
+    if scenario is None:
+        return row
+    try:
+        outcome: dict[str, Any] | BaseException = fly(scenario).summary()
+    except Exception as error:
+        outcome = error
+    return _flown(row, outcome)
+
+
+# Missions a worker flies at once in lock-step (quadpilot.mission.fly_many)
+SLOTS = 16
+
+
+def run_batch(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
+              ) -> Iterator[dict[str, Any]]:
+    """Fly runs ``indices`` together (:func:`quadpilot.mission.fly_many`: in lock-step, one
+    compiled call for all of them between guidance decisions) and yield each one's row as it
+    finishes; each row is the row :func:`run_one` gives for that run (all but
+    ``wall_time_s``)."""
+    rows: dict[int, dict[str, Any]] = {}
+    plans: list[tuple[int, Scenario]] = []
+    for index in indices:
+        row, scenario = _drawn(sweep, base, index)
+        if scenario is None:
+            yield row
+        else:
+            rows[index] = row
+            plans.append((index, scenario))
+    flights = fly_many([scenario for _, scenario in plans], slots=SLOTS)
+    while True:
+        try:
+            place, outcome = next(flights)
+        except StopIteration:
+            return
+        except Exception as error:  # the batch itself failed: every run left says why
+            for index in rows:
+                yield _flown(rows[index], error)
+            return
+        index = plans[place][0]
+        yield _flown(rows.pop(index), outcome)
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """How many runs go out to a worker together: enough to fill its lock-step slots, few
+    enough that each worker gets several batches (the last ones end at about the same time)."""
+    return max(1, min(4 * SLOTS, math.ceil(runs / (8 * max(workers, 1)))))
 
 
 def load_sweep(path: str | os.PathLike[str]) -> tuple[Sweep, Scenario, str]:
@@ -452,19 +511,24 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any]) -> None:
-    """A worker process: says it is ready, then flies each run index it receives."""
+def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any], threads: int) -> None:
+    """A worker process: says it is ready, then flies each batch of run indices it receives,
+    sending each run's row as it finishes and ``("done", None)`` after the batch's last."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the workers on Ctrl-C
+    import numba
 
+    numba.set_num_threads(min(threads, numba.get_num_threads()))
     connection.send(None)
     while True:
         try:
-            index = connection.recv()
+            batch = connection.recv()
         except EOFError:
             return
-        if index is None:
+        if batch is None:
             return
-        connection.send(run_one(sweep, base, index))
+        for row in run_batch(sweep, base, batch):
+            connection.send(("row", row))
+        connection.send(("done", None))
 
 
 def _nothing() -> None:
@@ -510,22 +574,26 @@ def _lost_run(sweep: Sweep, base: Mapping[str, Any], index: int, reason: str
 
 
 class _Worker:
-    """One worker process and its end of the pipe; ``index`` is the run it is flying."""
+    """One worker process and its end of the pipe; ``pending`` are the runs of the batch it is
+    flying that it has not sent back yet (None: it is idle), ``alone`` whether that batch was
+    one run."""
 
-    def __init__(self, context: Any, sweep: Sweep, base: Mapping[str, Any]):
+    def __init__(self, context: Any, sweep: Sweep, base: Mapping[str, Any], threads: int):
         ours, theirs = context.Pipe()
-        self.process = context.Process(target=_work, args=(theirs, sweep, base), daemon=True)
+        self.process = context.Process(target=_work, args=(theirs, sweep, base, threads),
+                                       daemon=True)
         self.process.start()
         theirs.close()
         self.connection: Connection = ours
         self.ready = False
-        self.index: int | None = None
+        self.pending: list[int] | None = None
+        self.alone = False
 
     def stop(self) -> None:
         if self.process.is_alive():
             with contextlib.suppress(OSError):
                 self.connection.send(None)
-            self.process.join(timeout=0.5 if self.index is None else 0)
+            self.process.join(timeout=0.5 if self.pending is None else 0)
         if self.process.is_alive():
             self.process.terminate()
             self.process.join(timeout=5)
@@ -535,12 +603,20 @@ class _Worker:
         self.connection.close()
 
 
-class LocalEngine(Engine):
-    """Worker processes on this machine, each flying one run at a time.
+def _batches(indices: Sequence[int], workers: int) -> list[list[int]]:
+    size = batch_size(len(indices), workers)
+    return [list(indices[start : start + size]) for start in range(0, len(indices), size)]
 
-    A worker that dies (killed, out of memory, a crash in compiled code) takes only its run with
-    it: a new worker takes its place and the run is flown again; a run whose worker dies on each
-    of ``tries`` tries is recorded as an ``error`` row with the reason, and the sweep goes on."""
+
+class LocalEngine(Engine):
+    """Worker processes on this machine, each flying a batch of runs at a time in lock-step
+    (:func:`run_batch`) and sending back each run's row as it finishes.
+
+    A worker that dies (killed, out of memory, a crash in compiled code) loses only the runs of
+    its batch it had not sent back: they are flown again, each alone on a new worker, so that
+    a run that kills its worker is found out; a run whose worker dies on each of ``tries`` tries
+    alone is recorded as an ``error`` row with the reason, and the sweep goes on.  Each worker
+    flies with ``cores // workers`` threads (at least one)."""
 
     def __init__(self, workers: int, tries: int = 3):
         self.workers = workers
@@ -549,26 +625,29 @@ class LocalEngine(Engine):
     def results(self, sweep: Sweep, base: Mapping[str, Any], indices: list[int]
                 ) -> Generator[dict[str, Any], None, None]:
         context = multiprocessing.get_context("spawn")
-        queue = deque(indices)
+        threads = max(1, (os.cpu_count() or 1) // self.workers)
+        queue = deque(_batches(indices, self.workers))
         deaths: dict[int, int] = {}
         startup_failures = 0
         workers: list[_Worker] = []
         try:
-            while queue or any(worker.index is not None for worker in workers):
+            while queue or any(worker.pending is not None for worker in workers):
                 while len(workers) < self.workers and len(queue) > sum(
-                        worker.index is None for worker in workers):
+                        worker.pending is None for worker in workers):
                     with _sigint_blocked(starting_processes=True):  # Ctrl-C: once it is listed
-                        workers.append(_Worker(context, sweep, base))
+                        workers.append(_Worker(context, sweep, base, threads))
                 for worker in list(workers):
-                    if worker.index is None and queue:
+                    if worker.pending is None and queue:
                         try:
                             worker.connection.send(queue[0])
                         except OSError:  # it died while idle: no run's fault
                             workers.remove(worker)
                             worker.stop()
                             continue
-                        worker.index = queue.popleft()
-                busy = [worker for worker in workers if worker.index is not None]
+                        batch = queue.popleft()
+                        worker.pending = list(batch)
+                        worker.alone = len(batch) == 1
+                busy = [worker for worker in workers if worker.pending is not None]
                 ready = set(wait_for([worker.connection for worker in busy]
                                      + [worker.process.sentinel for worker in busy]))
                 for worker in busy:
@@ -581,14 +660,18 @@ class LocalEngine(Engine):
                             if message is None:
                                 worker.ready = True
                                 startup_failures = 0
-                            else:
-                                worker.index = None
-                                yield message
+                            elif message[0] == "row":
+                                row = message[1]
+                                assert worker.pending is not None
+                                worker.pending.remove(row["run"])
+                                yield row
+                            else:  # the batch is done
+                                worker.pending = None
                             continue
                     elif worker.process.sentinel not in ready:
                         continue
-                    index = worker.index
-                    assert index is not None
+                    lost = worker.pending
+                    assert lost is not None
                     workers.remove(worker)
                     worker.stop()
                     code = worker.process.exitcode
@@ -600,18 +683,33 @@ class LocalEngine(Engine):
                             raise QuadpilotError(
                                 f"the sweep's worker processes die while starting "
                                 f"({_died(code)}; see the messages above)")
-                        queue.appendleft(index)
+                        if lost:
+                            queue.appendleft(lost)
                         continue
-                    deaths[index] = deaths.get(index, 0) + 1
-                    if deaths[index] < self.tries:
-                        queue.appendleft(index)
-                    else:
-                        yield _lost_run(sweep, base, index,
-                                        f"its worker process died on each of {self.tries} "
-                                        f"tries ({_died(code)})")
+                    if not worker.alone:  # which of them killed it is not known: each alone
+                        queue.extendleft([index] for index in reversed(lost))
+                        continue
+                    for index in lost:
+                        deaths[index] = deaths.get(index, 0) + 1
+                        if deaths[index] < self.tries:
+                            queue.appendleft([index])
+                        else:
+                            yield _lost_run(sweep, base, index,
+                                            f"its worker process died on each of {self.tries} "
+                                            f"tries ({_died(code)})")
         finally:
             for worker in workers:
                 worker.stop()
+
+
+def _run_batch_rows(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
+                    ) -> list[dict[str, Any]]:
+    """A Dask task: the rows of a batch of runs (:func:`run_batch`), flown on one thread (Dask
+    gives each of its threads a core)."""
+    import numba
+
+    numba.set_num_threads(1)
+    return list(run_batch(sweep, base, indices))
 
 
 class DaskEngine(Engine):
@@ -659,17 +757,30 @@ class DaskEngine(Engine):
         from dask.distributed import as_completed
         from distributed import KilledWorker
 
-        futures = {self.client.submit(run_one, sweep, base, index, pure=False): index
-                   for index in indices}
-        for future in as_completed(futures):
+        threads = sum(int(worker.get("nthreads", 1)) for worker in
+                      self.client.scheduler_info().get("workers", {}).values())
+        futures: dict[Any, list[int]] = {}
+
+        def submit(batch: list[int]) -> Any:
+            future = self.client.submit(_run_batch_rows, sweep, base, batch, pure=False)
+            futures[future] = batch
+            return future
+
+        running = as_completed([submit(batch) for batch in _batches(indices, threads or 1)])
+        for future in running:
+            batch = futures.pop(future)
             try:
-                row: dict[str, Any] = future.result()
+                rows: list[dict[str, Any]] = future.result()
             except KilledWorker as error:
+                if len(batch) > 1:  # which run killed it is not known: each alone
+                    for index in batch:
+                        running.add(submit([index]))
+                    continue
                 allowed = getattr(error, "allowed_failures", None)
                 tries = f"each of {allowed + 1}" if isinstance(allowed, int) else "every"
-                row = _lost_run(sweep, base, futures[future],
-                                f"its Dask worker died on {tries} tries (KilledWorker)")
-            yield row
+                rows = [_lost_run(sweep, base, batch[0],
+                                  f"its Dask worker died on {tries} tries (KilledWorker)")]
+            yield from rows
 
     def close(self) -> None:
         if self.client is not None:

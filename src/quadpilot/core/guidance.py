@@ -573,9 +573,9 @@ fly_ticks_batch_sensing = _ticks_batch(True)
 @jit
 def _leg_squared(px: float, py: float, pz: float, legs: np.ndarray, leg: int) -> float:
     """The squared distance from a point to segment ``leg`` of ``legs`` ((n, 2, 3))."""
-    ax = legs[leg, 0, 0]
-    ay = legs[leg, 0, 1]
-    az = legs[leg, 0, 2]
+    ax: float = legs[leg, 0, 0]
+    ay: float = legs[leg, 0, 1]
+    az: float = legs[leg, 0, 2]
     along_x = legs[leg, 1, 0] - ax
     along_y = legs[leg, 1, 1] - ay
     along_z = legs[leg, 1, 2] - az
@@ -651,7 +651,7 @@ def path_length(track: np.ndarray, first: int, last: int, columns: int) -> float
     for row in range(first + 1, last):
         squared = 0.0
         for k in range(columns):
-            step = track[row, k] - track[row - 1, k]
+            step: float = track[row, k] - track[row - 1, k]
             squared += step * step
         total += math.sqrt(squared)
     return total
