@@ -22,7 +22,9 @@ def test_speed_benchmark_runs_and_reports_every_figure() -> None:
 
 
 def test_sweep_benchmark_runs() -> None:
-    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_sweep.py"), "--runs", "2"],
+    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_sweep.py"), "--runs", "4",
+                             "--cli-runs", "2"],
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr
-    assert "1 worker" in result.stdout and "scaling 1 → 2" in result.stdout
+    assert "kernel-bound rate" in result.stdout and "% of the kernel-bound rate" in result.stdout
+    assert "from the command line" in result.stdout

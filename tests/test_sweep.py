@@ -20,10 +20,13 @@ from quadpilot.cli import app
 from quadpilot.sweep import (
     SUMMARY_FIELDS,
     SweepProgress,
+    _cell,
+    _columns,
     _existing,
     draw_run,
     load_sweep,
     read_results,
+    run_one,
     run_sweep,
 )
 from quadpilot.wind import run_seed
@@ -440,3 +443,25 @@ def test_a_drawn_aerodynamic_term_on_a_drag_free_vehicle_acts_alone(tmp_path: Pa
     data, _ = draw_run(sweep, scenario.model_dump(mode="json"), 0)
     drawn = qp.Scenario.model_validate(data).build_vehicle().aerodynamics
     assert drawn == Aerodynamics(body_drag=(0.01, 0.01, 0.02))
+
+
+def test_a_batched_run_gets_the_row_it_gets_flown_alone(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, runs=3, extra="  environment.wind.turbulence: "
+                                                 "{choice: [moderate, light]}")
+    rows = read_results(run_sweep(path, tmp_path / "out", workers=1))
+    sweep, scenario, _ = load_sweep(path)
+    base = scenario.model_dump(mode="json")
+    assert len(rows) == 6 and {row["status"] for row in rows} == {"completed"}
+    for row in rows:
+        alone = run_one(sweep, base, int(row["run"]))
+        expected = {column: _cell(alone.get(column)) for column in _columns(sweep)}
+        assert comparable([row]) == comparable([expected])
+
+
+def test_each_row_is_written_when_its_run_finishes_not_its_batch(tmp_path: Path) -> None:
+    (tmp_path / "mini.yaml").write_text(MINI, encoding="utf-8")
+    path = tmp_path / "sweep.yaml"  # run 0 flies 20 m, run 1 hops 1 m: in one batch
+    path.write_text("scenario: mini.yaml\nruns: 1\ngrid:\n  waypoints.1: [[20, 0, 2], "
+                    "[0, 1, 2]]\n", encoding="utf-8")
+    run_sweep(path, tmp_path / "out", workers=1)
+    assert [row[0] for row in _records(tmp_path / "out" / "results.csv")[1:]] == ["1", "0"]

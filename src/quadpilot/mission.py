@@ -115,7 +115,20 @@ class Mission:
         horizontal error of the GPS fixes themselves.  All None when the controller flew on the
         truth (``gps_rms_horizontal_m`` is still given when the sensors were simulated).
         """
-        return summarize(self, self.flight.t, _track(self.flight), self.flight.aggregates)
+        flight = self.flight
+        aggregates = flight.aggregates or _logged_aggregates(flight)
+        return summarize(self, flight.t, _track(flight), aggregates)
+
+
+def _logged_aggregates(flight: Flight) -> dict[str, float]:
+    """The largest tilt and the saturated fraction of a flight that carries no aggregates (not
+    one flown here: a log read back), measured on its rows."""
+    tilt = np.degrees(np.arccos(np.clip(np.cos(flight.states[:, S.ROLL])
+                                        * np.cos(flight.states[:, S.PITCH]), -1.0, 1.0)))
+    saturated = flight.channels.get("saturated")
+    return {"max_tilt_deg": float(tilt.max()),
+            "saturated_fraction": (float(np.mean(saturated > 0.5)) if saturated is not None
+                                   else 0.0)}
 
 
 def summarize(mission: Mission, t: np.ndarray, track: np.ndarray,

@@ -16,9 +16,13 @@ sweep keeps every finished run, and running the same command again runs only wha
 row torn by a crash is cut off first, and results of another sweep, scenario or quadpilot version
 are refused.
 
-The local engine's worker processes fly one run at a time, so a worker that dies is known to have
-died on its run: the run is flown again on a new worker, and after a few deaths it is recorded as
-an ``error`` row.  Ctrl-C stops the workers (they do not see it themselves) and keeps every row.
+Runs go to the workers in batches, and each worker flies its batch in lock-step
+(:func:`run_batch`, :func:`quadpilot.mission.fly_many`), sending each run's row back as it
+finishes; each row is the one the run gets flown alone (:func:`run_one`), bit for bit but for
+``wall_time_s``.  A worker that dies loses only its batch's unfinished runs: they are flown again
+each alone, so the run that kills a worker is found out, and after a few deaths alone it is
+recorded as an ``error`` row.  Ctrl-C stops the workers (they do not see it themselves) and keeps
+every row.
 """
 
 from __future__ import annotations
