@@ -24,6 +24,7 @@ nav:
   - Guidance and avoidance: guidance.md
   - File formats: formats.md
   - Sweeps and batches: sweeps.md
+  - Sweeps on a Dask cluster: cluster.md
   - Testing and speed: testing.md
 
 # Links between pages, and the anchors they point at, are checked: a renamed heading that code

@@ -22,7 +22,7 @@ from quadpilot.scenario import Scenario, load_scenario, parse_scenario
 SUITE = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
 
 # Variants of the paper's routes that end every way a mission can end, with every kind of world
-VARIANTS = {
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "turbulent-hurdle": ("paper-hurdle", {"environment.wind": {
         "speed": 3.0, "from_direction": 90.0, "turbulence": "moderate", "seed": 4}}),
     "paper-avoider": ("paper-hurdle", {"avoidance.method": "paper"}),

@@ -706,6 +706,30 @@ class LocalEngine(Engine):
                 worker.stop()
 
 
+# How long a sweep waits for the first worker of a scheduler of the user's own, s
+DASK_WORKER_WAIT = 30.0
+
+
+def _check_dask_workers(client: Any, address: str) -> None:
+    """Refuse a cluster with no worker (after waiting :data:`DASK_WORKER_WAIT` s for one) or
+    with a worker that runs another quadpilot (or none): its rows would be recorded as this
+    version's."""
+    try:
+        client.wait_for_workers(1, timeout=DASK_WORKER_WAIT)
+    except TimeoutError:
+        raise InputError(f"--scheduler {address}: no Dask worker is connected to it (waited "
+                         f"{DASK_WORKER_WAIT:g} s); start one with `dask worker {address}`"
+                         ) from None
+    versions = client.get_versions(packages=["quadpilot"]).get("workers", {})
+    ours = _quadpilot_version()
+    for worker, found in sorted(versions.items()):
+        theirs = (found.get("packages", {}) if isinstance(found, dict) else {}).get("quadpilot")
+        if theirs != ours:
+            raise InputError(f"--scheduler {address}: worker {worker} runs quadpilot "
+                             f"{theirs or '(not installed)'}, not this quadpilot {ours}: "
+                             "install the same version on every worker")
+
+
 def _run_batch_rows(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
                     ) -> list[dict[str, Any]]:
     """A Dask task: the rows of a batch of runs (:func:`run_batch`), flown on one thread (Dask
@@ -755,6 +779,11 @@ class DaskEngine(Engine):
                 self.client = Client(address, timeout=10)
             except OSError as error:
                 raise InputError(f"--scheduler {address}: cannot connect: {error}") from None
+            try:
+                _check_dask_workers(self.client, address)
+            except BaseException:
+                self.close()
+                raise
 
     def results(self, sweep: Sweep, base: Mapping[str, Any], indices: list[int]
                 ) -> Generator[dict[str, Any], None, None]:
