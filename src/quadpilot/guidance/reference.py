@@ -23,6 +23,7 @@ and along its normal, and where the circle crosses the edge).  The only toleranc
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -36,6 +37,9 @@ from scipy.sparse.csgraph import dijkstra
 from quadpilot.scenario import Scenario
 
 Point = tuple[float, float]
+# Each hurdle as what the planners read of it: its footprint's vertices and its height (None: as
+# tall as the sky).  Hashable, so that what is computed from it can be kept.
+HurdleShapes = tuple[tuple[tuple[Point, ...], float | None], ...]
 _TOLERANCE = 1e-9  # relative to the clearance: a tangent touches its circle at exactly r
 _TAU = 2.0 * math.pi
 
@@ -377,14 +381,25 @@ def _shortest_without_clearance(start: Point, end: Point, polygons: list[shapely
     return graph.shortest(0, 1)
 
 
+def hurdle_shapes(scenario: Scenario) -> HurdleShapes:
+    """The footprints and heights of ``scenario``'s hurdles, in order, as floats."""
+    return tuple((tuple((float(x), float(y)) for x, y in hurdle.vertices),
+                  None if hurdle.height is None else float(hurdle.height))
+                 for hurdle in scenario.hurdles)
+
+
 def reference_route(scenario: Scenario, here: Sequence[float], there: Sequence[float]
                     ) -> ReferenceRoute | None:
     """The exact shortest route for one leg ``here → there`` (each ``[x, y, altitude]``): round
     the hurdles whose top, plus the clearance, is above the leg's lowest point."""
-    clearance = scenario.avoidance.clearance
+    return _leg_route(hurdle_shapes(scenario), scenario.avoidance.clearance, here, there)
+
+
+def _leg_route(hurdles: HurdleShapes, clearance: float, here: Sequence[float],
+               there: Sequence[float]) -> ReferenceRoute | None:
     lowest = min(here[2], there[2])
-    footprints = [hurdle.vertices for hurdle in scenario.hurdles
-                  if hurdle.height is None or hurdle.height + clearance > lowest]
+    footprints = [vertices for vertices, height in hurdles
+                  if height is None or height + clearance > lowest]
     return shortest_route((float(here[0]), float(here[1])), (float(there[0]), float(there[1])),
                           footprints, clearance)
 
@@ -392,10 +407,26 @@ def reference_route(scenario: Scenario, here: Sequence[float], there: Sequence[f
 def reference_length(scenario: Scenario) -> float | None:
     """The horizontal length of the shortest route from the first waypoint through every other
     in order that keeps the clearance from the hurdles grown by true circular buffers (None if
-    some leg has no way through): the reference of ``path_ratio``."""
+    some leg has no way through): the reference of ``path_ratio``.
+
+    It depends on the hurdles' footprints and heights, the clearance and the waypoints only (not
+    on the start, which the reference leaves out), and is kept for the last
+    ``REFERENCE_CACHE_SIZE`` of those: a sweep flies the same map many times."""
+    waypoints = tuple((float(x), float(y), float(altitude))
+                      for x, y, altitude in scenario.waypoints)
+    return _reference_length(hurdle_shapes(scenario), float(scenario.avoidance.clearance),
+                             waypoints)
+
+
+REFERENCE_CACHE_SIZE = 128
+
+
+@functools.lru_cache(maxsize=REFERENCE_CACHE_SIZE)
+def _reference_length(hurdles: HurdleShapes, clearance: float,
+                      waypoints: tuple[tuple[float, float, float], ...]) -> float | None:
     total = 0.0
-    for here, there in itertools.pairwise(scenario.waypoints):
-        route = reference_route(scenario, here, there)
+    for here, there in itertools.pairwise(waypoints):
+        route = _leg_route(hurdles, clearance, here, there)
         if route is None:
             return None
         total += route.length
