@@ -316,7 +316,7 @@ def _room(rings: list[np.ndarray]) -> np.ndarray:
         own = edges[part]
         distance[np.arange(len(own)), own] = np.inf
         distance[np.arange(len(own)), before[part]] = np.inf
-        room[part] = distance.min(axis=1) if len(points) > 2 else np.inf
+        room[part] = distance.min(axis=1)
     return room
 
 
