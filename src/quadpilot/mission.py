@@ -523,22 +523,21 @@ class _Rows:
         if start < steps:
             self.pieces.append(track[start:steps:self.every].copy())
 
-    def finish(self, run: _Run, track: np.ndarray, steps: int) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-        """(t, positions) of the log rows, the mission over; ``track`` and ``steps`` are those
-        of the last block flown (its last rows give the failure's rows)."""
+    def finish(self, run: _Run, last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(t, positions) of the log rows, the mission over; ``last`` is the position at the
+        start of the last step flown (one row), the log's last good row after a failure."""
         simulation = run.simulation
         total = simulation.steps
         pieces = list(self.pieces)
         status = run.status
         if status == "diverged":  # the last good step, off the grid or not, ends the log
             if total % self.every != 0:
-                pieces.append(track[steps - 1 : steps])
+                pieces.append(last)
         else:
             ground = status == "crashed" and run.contact is not None and (
                 run.contact.hurdle is None)
             if ground and (total - 1) % self.every != 0:  # a ground crash: its step's start,
-                pieces.append(track[steps - 1 : steps])  # then the contact
+                pieces.append(last)  # then the contact
             current = simulation.state
             pieces.append(np.array([[current[S.X], current[S.Y], -current[S.Z]]]))
         positions = np.concatenate(pieces) if pieces else np.zeros((0, 3))
@@ -617,11 +616,10 @@ class _Slot:
         self.rows = _Rows(plan.log_steps(), plan.simulation.dt)
         self.budget = 0
         self.wall_time = 0.0
-        self.track = np.zeros((1, 3))
-        self.track_steps = 0
+        self.last = np.zeros((1, 3))
 
     def summary(self) -> dict[str, Any]:
-        times, positions = self.rows.finish(self.run, self.track, self.track_steps)
+        times, positions = self.rows.finish(self.run, self.last)
         mission = dataclasses.replace(self.run.mission((times, positions)),
                                       wall_time_s=self.wall_time)
         if mission.status == "interrupted":
@@ -674,5 +672,5 @@ def _fly_group(group: list[_Slot], sensed: bool) -> None:
             run.failed(error, hurdle=None)
         finally:
             slot.rows.add(tracks[j], first_step, min(steps, int(result[j, K.RESULT_TRACK])))
-            slot.track = tracks[j].copy()
-            slot.track_steps = steps
+            # the last step's start: the last row of a log that ends in a failure
+            slot.last = tracks[j, max(steps - 1, 0) : max(steps, 1)].copy()

@@ -501,10 +501,19 @@ def _ticks(sensing: bool) -> Callable[..., None]:
                         block_final[j] = current[j]
                 track_rows = touched + 1
             for row in range(track_rows):
-                nearest = track_clearance(track[flown + row, 0], track[flown + row, 1],
-                                          track[flown + row, 2], rings, sizes, tops)
-                if nearest < guide[GUIDE_NEAREST]:
-                    guide[GUIDE_NEAREST] = nearest
+                nearest = guide[GUIDE_NEAREST]
+                x = track[flown + row, 0]
+                y = track[flown + row, 1]
+                altitude = track[flown + row, 2]
+                for h in range(sizes.shape[0]):
+                    if not altitude < tops[h]:
+                        continue
+                    # a footprint whose box is no nearer than the nearest so far is no nearer
+                    gap_x = max(boxes[h, 0] - x, x - boxes[h, 2], 0.0)
+                    gap_y = max(boxes[h, 1] - y, y - boxes[h, 3], 0.0)
+                    if gap_x * gap_x + gap_y * gap_y < nearest * nearest or nearest <= 0.0:
+                        nearest = min(nearest, footprint_distance(x, y, rings[h], sizes[h]))
+                guide[GUIDE_NEAREST] = nearest
             rows += logged
             guide[GUIDE_LAST_TIME] = setpoint[0, LEG_TIME] + done * dt
             if status != S.STATUS_OK:
