@@ -140,7 +140,9 @@ def start_times() -> tuple[float, float]:
 
 
 def planning_time() -> float:
-    """Mean wall time of one shortest-route plan over the legs of the hurdle suite, ms."""
+    """Mean wall time of one shortest-route plan over the legs of the hurdle suite, ms: each
+    map's visibility graph is built by its first plan and reused by the later ones, as a flight
+    and a sweep use it (``bench_planning.py`` times the two apart)."""
     suite = Path(__file__).resolve().parent.parent / "scenarios" / "suite"
     plans = []
     for path in sorted(suite.glob("*.yaml")):
@@ -148,7 +150,7 @@ def planning_time() -> float:
         for here, there in itertools.pairwise(scenario.waypoints):
             plans.append((HurdleMap(scenario), (here[0], here[1]), (there[0], there[1])))
     started = time.perf_counter()
-    for hurdle_map, start, end in plans:  # a fresh map each time: no cached merge
+    for hurdle_map, start, end in plans:
         hurdle_map.shortest_route(start, end, hurdle_map.relevant(0.0))
     return (time.perf_counter() - started) / len(plans) * 1e3
 

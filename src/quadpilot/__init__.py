@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
     from quadpilot.environment import Environment
     from quadpilot.errors import InputError, QuadpilotError
     from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
-    from quadpilot.mission import Mission, fly
+    from quadpilot.mission import Mission, fly, fly_many
     from quadpilot.scenario import Scenario, load_scenario
     from quadpilot.sensors import Estimator, Sensors
     from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
@@ -55,6 +55,7 @@ _HOMES = {
     "PIDController": "control",
     "RobustController": "control",
     "fly": "mission",
+    "fly_many": "mission",
     "Scenario": "scenario",
     "load_scenario": "scenario",
     "Sensors": "sensors",
@@ -91,6 +92,7 @@ __all__ = [
     "Wind",
     "__version__",
     "fly",
+    "fly_many",
     "fly_to",
     "hold_attitude",
     "load_scenario",
