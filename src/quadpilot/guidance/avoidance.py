@@ -19,6 +19,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from quadpilot.core.guidance import HurdleArrays, segment_distance
+from quadpilot.core.guidance import paper_detect as flagged_hurdle
 from quadpilot.guidance.reference import HurdleShapes, hurdle_shapes, reference_length
 from quadpilot.scenario import Scenario
 
@@ -587,22 +588,11 @@ def paper_detect(point: Point, scenario: Scenario, skip: set[int], threshold: fl
     edges, each edge taken as the infinite line through its two vertices (gradient m_h,
     intercept c_h).  An edge parallel to the y axis (m_h undefined) is the line x = c and is
     flagged when ``|xn − c| < 3``.  Hurdles in ``skip`` are not tested."""
-    xn, yn = point
-    for index, hurdle in enumerate(scenario.hurdles):
-        if index in skip:
-            continue
-        vertices = hurdle.vertices
-        for edge in range(len(vertices)):
-            (x1, y1), (x2, y2) = vertices[edge], vertices[(edge + 1) % len(vertices)]
-            if abs(x2 - x1) < 1e-12:
-                residual = xn - x1
-            else:
-                gradient = (y2 - y1) / (x2 - x1)
-                intercept = y1 - gradient * x1
-                residual = yn - gradient * xn - intercept
-            if abs(residual) < threshold:
-                return PaperDetection((xn, yn), index)
-    return None
+    arrays = HurdleMap(scenario).arrays  # the compiled guidance's own test
+    held = np.zeros(len(scenario.hurdles))
+    held[list(skip)] = 1.0
+    index = flagged_hurdle(point[0], point[1], arrays.rings, arrays.sizes, held, threshold)
+    return None if index < 0 else PaperDetection(point, int(index))
 
 
 def paper_new_waypoint(scenario: Scenario, hurdle: int, toward: Point) -> Point:
