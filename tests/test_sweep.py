@@ -21,6 +21,7 @@ from quadpilot.sweep import (
     SUMMARY_FIELDS,
     SweepProgress,
     _cell,
+    batches,
     _columns,
     _existing,
     draw_run,
@@ -468,3 +469,13 @@ def test_each_row_is_written_when_its_run_finishes_not_its_batch(tmp_path: Path)
     rows = run_batch(sweep, scenario.model_dump(mode="json"), [0, 1])
     assert next(rows)["run"] == 1  # sent back while run 0 still flies
     assert next(rows)["run"] == 0
+
+
+@pytest.mark.parametrize(("runs", "workers"), [(1, 1), (7, 2), (500, 2), (5000, 8)])
+def test_the_batches_hold_every_run_once_and_shrink_toward_the_end(runs: int, workers: int
+                                                                    ) -> None:
+    cut = batches(list(range(runs)), workers)
+    assert [index for batch in cut for index in batch] == list(range(runs))
+    sizes = [len(batch) for batch in cut]
+    assert all(1 <= size <= 64 for size in sizes)
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1

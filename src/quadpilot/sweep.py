@@ -363,10 +363,17 @@ def run_batch(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
         yield _flown(rows.pop(index), outcome)
 
 
-def batch_size(runs: int, workers: int) -> int:
-    """How many runs go out to a worker together: enough to fill its lock-step slots, few
-    enough that each worker gets several batches (the last ones end at about the same time)."""
-    return max(1, min(4 * SLOTS, math.ceil(runs / (8 * max(workers, 1)))))
+def batches(indices: Sequence[int], workers: int) -> list[list[int]]:
+    """The runs ``indices`` cut into the batches that go out to ``workers`` workers: each a
+    quarter of what is left per worker (at most four times the lock-step slots), so that the
+    batches shrink toward the end and the workers' last ones end at about the same time."""
+    cut: list[list[int]] = []
+    start = 0
+    while start < len(indices):
+        size = max(1, min(4 * SLOTS, math.ceil((len(indices) - start) / (4 * max(workers, 1)))))
+        cut.append(list(indices[start : start + size]))
+        start += size
+    return cut
 
 
 def load_sweep(path: str | os.PathLike[str]) -> tuple[Sweep, Scenario, str]:
@@ -607,11 +614,6 @@ class _Worker:
         self.connection.close()
 
 
-def _batches(indices: Sequence[int], workers: int) -> list[list[int]]:
-    size = batch_size(len(indices), workers)
-    return [list(indices[start : start + size]) for start in range(0, len(indices), size)]
-
-
 class LocalEngine(Engine):
     """Worker processes on this machine, each flying a batch of runs at a time in lock-step
     (:func:`run_batch`) and sending back each run's row as it finishes.
@@ -630,7 +632,7 @@ class LocalEngine(Engine):
                 ) -> Generator[dict[str, Any], None, None]:
         context = multiprocessing.get_context("spawn")
         threads = max(1, (os.cpu_count() or 1) // self.workers)
-        queue = deque(_batches(indices, self.workers))
+        queue = deque(batches(indices, self.workers))
         deaths: dict[int, int] = {}
         startup_failures = 0
         workers: list[_Worker] = []
@@ -799,7 +801,7 @@ class DaskEngine(Engine):
             futures[future] = batch
             return future
 
-        running = as_completed([submit(batch) for batch in _batches(indices, threads or 1)])
+        running = as_completed([submit(batch) for batch in batches(indices, threads or 1)])
         for future in running:
             batch = futures.pop(future)
             try:
