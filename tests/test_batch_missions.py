@@ -194,3 +194,18 @@ def test_a_body_touches_a_prism_where_the_metrics_say() -> None:
         expected = math.hypot(max(signed, 0.0), above) if above > 0 else signed
         assert K.body_distance(x, y, altitude, ring, len(ring), top) == pytest.approx(
             expected, abs=1e-9)
+
+
+def test_a_mission_that_fails_to_sum_up_fails_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    summary = M._Slot.summary
+
+    def failing(slot: M._Slot) -> dict[str, Any]:
+        if slot.index == 1:
+            raise RuntimeError("a bug in one mission")
+        return summary(slot)
+
+    monkeypatch.setattr(M._Slot, "summary", failing)
+    short = parse_scenario("start: [0, 0, 0]\nwaypoints: [[0, 0, 1]]\n", "short")
+    results = dict(M.fly_many([short, short, short], slots=3))
+    assert isinstance(results[1], RuntimeError)
+    assert all(isinstance(results[index], dict) for index in (0, 2))

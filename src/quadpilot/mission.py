@@ -7,6 +7,7 @@ import dataclasses
 import itertools
 import math
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -339,7 +340,7 @@ class _Run:
     """
 
     def __init__(self, plan: Scenario, *, log_every: int | None = None,
-                 block_time: float = 1.0) -> None:
+                 block_time: float = 1.0, block_steps: int | None = None) -> None:
         self.plan = plan
         self.started = time.perf_counter()
         self.hurdle_map = HurdleMap(plan)
@@ -365,7 +366,11 @@ class _Run:
         # about block_time s between returns at most (1 s: Ctrl-C is heard); the follower decides
         # at the same ticks whatever it is, since the compiled guidance returns at every tick
         # where the follower acts
-        self.block = self.tick * max(1, round(block_time / (self.tick * plan.simulation.dt)))
+        # at most block_steps steps (a batch's scratch track holds a block of each mission)
+        ticks = round(block_time / (self.tick * plan.simulation.dt))
+        if block_steps is not None:
+            ticks = min(ticks, block_steps // self.tick)
+        self.block = self.tick * max(1, ticks)
         self.radius = vehicle.contact_radius
         self.guide = np.zeros(K.GUIDE_SIZE)
         self.guide[K.GUIDE_BODY_RADIUS] = self.radius if plan.hurdles else 0.0
@@ -502,8 +507,14 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
 
 # A batch keeps no log: one row every NO_LOG steps is never reached after the first
 NO_LOG = 2**62
-# A batch's missions return to Python at most this far apart, s (when their followers act)
+# A batch's missions return to Python at most this far apart, s (when their followers act), and
+# at most this many steps apart (its scratch track holds a block of every mission)
 BATCH_BLOCK_TIME = 10.0
+BATCH_BLOCK_STEPS = 20_000
+# One batched call at a time in a process: numba's parallel region is not to be entered from two
+# threads at once (its workqueue threading layer aborts the process), as a Dask worker of several
+# threads would
+_BATCH_LOCK = threading.Lock()
 
 
 class _Rows:
@@ -601,7 +612,13 @@ def fly_many(plans: Iterable[Scenario], *, slots: int = 16
         for slot in flying:
             slot.wall_time += share
             if slot.budget == 0 or slot.run.over:
-                yield slot.index, slot.summary()
+                try:
+                    outcome: dict[str, Any] | BaseException = slot.summary()
+                except FlightInterrupted:
+                    raise
+                except Exception as error:  # this mission's alone: the others fly on
+                    outcome = error
+                yield slot.index, outcome
             else:
                 kept.append(slot)
         flying = kept
@@ -612,7 +629,8 @@ class _Slot:
 
     def __init__(self, index: int, plan: Scenario) -> None:
         self.index = index
-        self.run = _Run(plan, log_every=NO_LOG, block_time=BATCH_BLOCK_TIME)
+        self.run = _Run(plan, log_every=NO_LOG, block_time=BATCH_BLOCK_TIME,
+                        block_steps=BATCH_BLOCK_STEPS)
         self.rows = _Rows(plan.log_steps(), plan.simulation.dt)
         self.budget = 0
         self.wall_time = 0.0
@@ -657,9 +675,10 @@ def _fly_group(group: list[_Slot], sensed: bool) -> None:
     final = np.empty((count, S.SIZE))
     result = np.zeros((count, K.RESULT_SIZE), dtype=np.int64)
     batch = K.fly_ticks_batch_sensing if sensed else K.fly_ticks_batch
-    batch(kernel.states, kernel.steps, kernel.dts, kernel.params, kernel.gains, kernel.memory,
-          kernel.air, kernel.sensing, budgets, NO_LOG, guides, held, rings, sizes, tops,
-          grown_tops, boxes, *scratch, tracks, kernel.aggregates, final, result)
+    with _BATCH_LOCK:
+        batch(kernel.states, kernel.steps, kernel.dts, kernel.params, kernel.gains, kernel.memory,
+              kernel.air, kernel.sensing, budgets, NO_LOG, guides, held, rings, sizes, tops,
+              grown_tops, boxes, *scratch, tracks, kernel.aggregates, final, result)
     for j, slot in enumerate(group):
         run = slot.run
         first_step = run.simulation.steps

@@ -302,6 +302,8 @@ def _drawn(sweep: Sweep, base: Mapping[str, Any], index: int
         return {**row, "status": "invalid", "error": describe_validation_error(error, "run")}, None
     except QuadpilotError as error:
         return {**row, "status": "invalid", "error": str(error)}, None
+    except Exception as error:  # a bug must not stop the other runs; the row keeps the reason
+        return {**row, "status": "error", "error": f"{type(error).__name__}: {error}"}, None
 
 
 def _flown(row: dict[str, Any], outcome: dict[str, Any] | BaseException) -> dict[str, Any]:
@@ -792,8 +794,7 @@ class DaskEngine(Engine):
         from dask.distributed import as_completed
         from distributed import KilledWorker
 
-        threads = sum(int(worker.get("nthreads", 1)) for worker in
-                      self.client.scheduler_info().get("workers", {}).values())
+        threads = sum(int(count) for count in self.client.nthreads().values())
         futures: dict[Any, list[int]] = {}
 
         def submit(batch: list[int]) -> Any:
