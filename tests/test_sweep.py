@@ -166,6 +166,9 @@ def test_a_sweep_whose_every_run_is_invalid_fails(tmp_path: Path) -> None:
          "vary/grid path 'vehicle.mas' is not a scenario field"),
         ("scenario: paper-square\nruns: 1\nvary: {start: {uniform: {low: [0, 0], high: [1, 1]}}}"
          "\n", "no run is a valid scenario (run 0 checked); run 0: start: "),
+        ("scenario: paper-square\nruns: 2\nvary: {controller.position.kp: {choice: [0.5]}}\n"
+         "grid: {controller.preset: [paper, pid]}\n", "vary/grid path 'controller.position.kp' "
+         "is not a field of the scenario of grid cell controller.preset: pid"),
     ],
 )
 def test_bad_sweep_files(tmp_path: Path, text: str, message: str) -> None:
@@ -479,3 +482,23 @@ def test_the_batches_hold_every_run_once_and_shrink_toward_the_end(runs: int, wo
     sizes = [len(batch) for batch in cut]
     assert all(1 <= size <= 64 for size in sizes)
     assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+
+
+def test_a_sweep_file_that_is_not_text_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "sweep.yaml"
+    path.write_bytes(b"scenario: caf\xe9\nruns: 2\n")
+    result = CliRunner().invoke(app, ["sweep", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert "not a text file in UTF-8" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("address", ["notanaddress", "tcp://127.0.0.1:1"])
+def test_a_scheduler_that_cannot_be_reached_leaves_nothing(tmp_path: Path, address: str) -> None:
+    pytest.importorskip("dask.distributed")
+    path = write_sweep(tmp_path, runs=1)
+    result = CliRunner().invoke(app, ["sweep", str(path), "--out", str(tmp_path / "out"),
+                                      "--scheduler", address])
+    assert result.exit_code == 2, result.output
+    assert f"--scheduler {address}: cannot connect" in result.output
+    assert not (tmp_path / "out").exists()

@@ -562,12 +562,13 @@ class _Rows:
         return t, positions
 
 
-def fly_many(plans: Iterable[Scenario], *, slots: int = 16
+def fly_many(plans: Iterable[Scenario | str | os.PathLike[str]], *, slots: int = 16
              ) -> Iterator[tuple[int, dict[str, Any] | BaseException]]:
     """Fly many missions in lock-step and yield ``(index, summary)`` for each as it finishes
-    (``index`` its place in ``plans``; ``summary`` as :meth:`Mission.summary` gives it), or
-    ``(index, error)`` for a plan that was refused before take-off (the error
-    :func:`fly` would raise).
+    (``index`` its place in ``plans``, each a :class:`Scenario`, a built-in name or a YAML path
+    as for :func:`fly`; ``summary`` as :meth:`Mission.summary` gives it), or ``(index, error)``
+    for a plan that cannot be read or was refused before take-off (the error :func:`fly` would
+    raise).
 
     Up to ``slots`` missions fly at once: at each guidance decision the followers of all of them
     decide in turn, then one parallel compiled call flies every one of them on until its own
@@ -587,7 +588,8 @@ def fly_many(plans: Iterable[Scenario], *, slots: int = 16
                 exhausted = True
                 break
             try:
-                flying.append(_Slot(index, plan))
+                flying.append(_Slot(index, plan if isinstance(plan, Scenario)
+                                    else load_scenario(plan)))
             except Exception as error:  # refused before take-off, as fly() would refuse it
                 yield index, error
         if not flying:

@@ -385,6 +385,9 @@ def load_sweep(path: str | os.PathLike[str]) -> tuple[Sweep, Scenario, str]:
         text = source.read_text(encoding="utf-8")
     except OSError as error:
         raise InputError(f"{source}: cannot be read: {error}") from None
+    except UnicodeDecodeError as error:
+        raise InputError(f"{source}: not a text file in UTF-8 ({error.reason} at byte "
+                         f"{error.start})") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
@@ -399,6 +402,7 @@ def load_sweep(path: str | os.PathLike[str]) -> tuple[Sweep, Scenario, str]:
     scenario = load_scenario(name if name in BUILT_IN else source.parent / name)
     base = _base_data(scenario)
     _check_draws(sweep, base, str(source))
+    _check_cells(sweep, base, str(source))
     fingerprint = hashlib.sha256(json.dumps(
         {"sweep": sweep.model_dump(mode="json"), "scenario": base,
          "quadpilot": _quadpilot_version()}, sort_keys=True).encode()
@@ -445,6 +449,25 @@ def _check_draws(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
     checked_runs = f"runs 0-{checked - 1}" if checked > 1 else "run 0"
     raise InputError(f"{source}: no run is a valid scenario ({checked_runs} checked); "
                      f"{first_error}")
+
+
+def _check_cells(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
+    """Refuse a grid one of whose cells has no field where a path leads (a gain that the cell's
+    controller preset does not have, say): every run of that cell would be invalid."""
+    for cell, values in enumerate(grid_cells(sweep)[1:], start=1):
+        data, _ = draw_run(sweep, base, cell * sweep.runs)
+        try:
+            Scenario.model_validate(data)
+        except pydantic.ValidationError as error:
+            unknown = [".".join(map(str, item["loc"])) for item in error.errors()
+                       if item["type"] == "extra_forbidden"]
+            if unknown:
+                where = ", ".join(f"{path}: {_cell_value_text(value)}"
+                                  for path, value in zip(sweep.grid, values, strict=True))
+                raise InputError(f"{source}: vary/grid path {unknown[0]!r} is not a field of "
+                                 f"the scenario of grid cell {where}") from None
+        except QuadpilotError:
+            pass  # a bad value, not a missing field: recorded run by run
 
 
 def _quadpilot_version() -> str:
@@ -781,7 +804,7 @@ class DaskEngine(Engine):
         else:
             try:
                 self.client = Client(address, timeout=10)
-            except OSError as error:
+            except (OSError, ValueError) as error:  # unreachable, or not an address
                 raise InputError(f"--scheduler {address}: cannot connect: {error}") from None
             try:
                 _check_dask_workers(self.client, address)
@@ -821,8 +844,10 @@ class DaskEngine(Engine):
     def close(self) -> None:
         if self.client is not None:
             self.client.close()
+            self.client = None
         if self.cluster is not None:
             self.cluster.close()
+            self.cluster = None
 
 
 @dataclass
@@ -984,6 +1009,23 @@ def run_sweep(
     sweep, scenario, fingerprint = load_sweep(sweep_file)
     version = _quadpilot_version()
     folder = Path(out)
+    refuse_path_under_a_file(folder)
+    # a scheduler of the user's own is reached (and its workers checked) before anything is
+    # written: a wrong address or a cluster without workers leaves no folder behind
+    cluster = DaskEngine(scheduler, workers) if scheduler else None
+    try:
+        return _run_sweep(sweep, scenario, fingerprint, version, folder, sweep_file, cluster,
+                          workers=workers, dask=dask, force=force, progress=progress)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str, folder: Path,
+               sweep_file: str | os.PathLike[str], cluster: Engine | None, *, workers: int,
+               dask: bool, force: bool, progress: Callable[[SweepProgress], None] | None
+               ) -> Path:
+    """:func:`run_sweep` once the sweep is read and the cluster (if any) reached."""
     results_path = folder / "results.csv"
     stamp_path = folder / "sweep.json"
     _prepare_folder(folder)
@@ -1006,8 +1048,8 @@ def run_sweep(
     if progress is not None:
         progress(state)
     if todo:
-        engine: Engine = (DaskEngine(scheduler, workers) if (scheduler or dask)
-                          else LocalEngine(workers))
+        engine: Engine = cluster or (DaskEngine(None, workers) if dask
+                                     else LocalEngine(workers))
         new_rows = engine.results(sweep, _base_data(scenario), todo)
         new_file = not results_path.exists()
         try:
