@@ -43,8 +43,8 @@ def _summary(folder: Path) -> dict[str, Any]:
 
 def test_ctrl_c_keeps_the_log_and_exits_130(tmp_path: Path) -> None:
     (tmp_path / "long.yaml").write_text(
-        "start: [0, 0, 0]\nwaypoints: [[0, 0, 5], [4000, 0, 5]]\n"
-        "simulation: {dt: 0.002, time_limit: 3000}\n", encoding="utf-8")
+        "start: [0, 0, 0]\nwaypoints: [[0, 0, 5], [4000, 0, 5]]\nguidance: {cruise_speed: 0.2}\n"
+        "simulation: {dt: 0.002, time_limit: 30000}\n", encoding="utf-8")  # about 20 s of wall
     command = [sys.executable, "-m", "quadpilot", "fly", "long.yaml", "--out", "run"]
     flying = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
@@ -61,7 +61,7 @@ def test_ctrl_c_keeps_the_log_and_exits_130(tmp_path: Path) -> None:
     assert err.startswith("quadpilot: long: interrupted at t = ") and "run/" in err
     summary = _summary(tmp_path / "run")
     assert summary["status"] == "interrupted"
-    assert 0.0 < summary["simulated_time_s"] < 2000.0  # stopped well before the end
+    assert 0.0 < summary["simulated_time_s"] < 15000.0  # stopped well before the end
     data = np.loadtxt(tmp_path / "run" / "flight.csv", delimiter=",", skiprows=1)
     assert data[-1, 0] == pytest.approx(summary["simulated_time_s"])
     assert sorted(path.name for path in tmp_path.iterdir()) == ["long.yaml", "run"]

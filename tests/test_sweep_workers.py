@@ -139,7 +139,8 @@ def _records_are_whole(path: Path) -> list[int]:
                     reason="sends Ctrl-C to a process group; finds the workers through /proc")
 @pytest.mark.parametrize("when", ["while the workers start", "after the first run"])
 def test_ctrl_c_stops_the_sweep_quietly_and_keeps_the_runs(tmp_path: Path, when: str) -> None:
-    path = write_sweep(tmp_path, runs=8)
+    # runs that hover a while, so that Ctrl-C comes in mid-sweep (a few seconds of flying)
+    path = write_sweep(tmp_path, runs=8, extra="  guidance.final_hover: {choice: [150.0]}")
     out = tmp_path / "out"
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     sweep = subprocess.Popen(

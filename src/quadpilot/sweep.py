@@ -527,11 +527,24 @@ def _sigint_blocked(starting_processes: bool = False) -> Iterator[None]:
         from multiprocessing import resource_tracker
 
         resource_tracker.ensure_running()
+    # The mask holds the signal back from this thread only: a thread of a library (numpy's
+    # BLAS starts some at import) may still take it, and Python then raises KeyboardInterrupt
+    # here at once.  So Ctrl-C is also caught by a handler of our own and raised at the end.
+    deferred: list[int] = []
+    handler: Any = None
+    if threading.current_thread() is threading.main_thread():
+        handler = signal.signal(signal.SIGINT, lambda number, frame: deferred.append(number))
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        if handler is not None:
+            signal.signal(signal.SIGINT, handler)
+            if deferred and callable(handler):
+                handler(signal.SIGINT, None)  # Python's own raises KeyboardInterrupt
+            elif deferred and handler == signal.SIG_DFL:
+                raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
