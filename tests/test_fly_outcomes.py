@@ -37,6 +37,12 @@ def _cli(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *args: str) -> int:
     return int(exit_.value.code or 0)
 
 
+def _ctrl_c_heard() -> None:
+    """In the child: Ctrl-C as at a terminal, even when this test run was started in the
+    background, where a shell without job control has its children ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _summary(folder: Path) -> dict[str, Any]:
     return dict(json.loads((folder / "summary.json").read_text()))
 
@@ -47,7 +53,8 @@ def test_ctrl_c_keeps_the_log_and_exits_130(tmp_path: Path) -> None:
         "simulation: {dt: 0.002, time_limit: 30000}\n", encoding="utf-8")  # about 20 s of wall
     command = [sys.executable, "-m", "quadpilot", "fly", "long.yaml", "--out", "run"]
     flying = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True)
+                              stderr=subprocess.PIPE, text=True,
+                              preexec_fn=_ctrl_c_heard)
     deadline = time.monotonic() + 120
     while not any(path.name.startswith(".run.") for path in tmp_path.iterdir()):
         assert flying.poll() is None and time.monotonic() < deadline, flying.communicate()

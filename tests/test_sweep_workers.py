@@ -123,6 +123,12 @@ def test_workers_that_cannot_start_stop_the_sweep_with_one_error(tmp_path: Path)
         "(exit code 3; see the messages above)")
 
 
+def _ctrl_c_heard() -> None:
+    """In the child: Ctrl-C as at a terminal, even when this test run was started in the
+    background, where a shell without job control has its children ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _records_are_whole(path: Path) -> list[int]:
     """The runs in a results file, after checking that every row is whole."""
     if not path.exists():
@@ -146,7 +152,8 @@ def test_ctrl_c_stops_the_sweep_quietly_and_keeps_the_runs(tmp_path: Path, when:
     sweep = subprocess.Popen(
         [sys.executable, "-m", "quadpilot", "sweep", str(path), "--out", str(out), "--workers",
          "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment,
-        start_new_session=True)  # its own process group, as a shell gives a command
+        start_new_session=True,  # its own process group, as a shell gives a command
+        preexec_fn=_ctrl_c_heard)
 
     def started() -> bool:
         if when == "while the workers start":  # importing numpy, numba, quadpilot
