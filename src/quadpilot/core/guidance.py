@@ -160,14 +160,18 @@ def body_distance(x: float, y: float, altitude: float, ring: np.ndarray, points:
 
 @jit
 def track_clearance(x: float, y: float, altitude: float, rings: np.ndarray, sizes: np.ndarray,
-                    tops: np.ndarray) -> float:
-    """The least horizontal distance from a point to the hurdles it is not above (negative
-    inside one; ∞ with none beside it)."""
-    best = math.inf
+                    tops: np.ndarray, boxes: np.ndarray, nearest: float) -> float:
+    """The least of ``nearest`` and the horizontal distances from a point to the hurdles it is
+    not above (negative inside one; ∞ with none beside it and ``nearest`` ∞).  A footprint whose
+    bounding box is no nearer than ``nearest`` is no nearer itself and is not measured."""
     for h in range(sizes.shape[0]):
-        if altitude < tops[h]:
-            best = min(best, footprint_distance(x, y, rings[h], sizes[h]))
-    return best
+        if not altitude < tops[h]:
+            continue
+        gap_x = max(boxes[h, 0] - x, x - boxes[h, 2], 0.0)
+        gap_y = max(boxes[h, 1] - y, y - boxes[h, 3], 0.0)
+        if nearest <= 0.0 or gap_x * gap_x + gap_y * gap_y < nearest * nearest:
+            nearest = min(nearest, footprint_distance(x, y, rings[h], sizes[h]))
+    return nearest
 
 
 @jit
@@ -501,19 +505,9 @@ def _ticks(sensing: bool) -> Callable[..., None]:
                         block_final[j] = current[j]
                 track_rows = touched + 1
             for row in range(track_rows):
-                nearest = guide[GUIDE_NEAREST]
-                x = track[flown + row, 0]
-                y = track[flown + row, 1]
-                altitude = track[flown + row, 2]
-                for h in range(sizes.shape[0]):
-                    if not altitude < tops[h]:
-                        continue
-                    # a footprint whose box is no nearer than the nearest so far is no nearer
-                    gap_x = max(boxes[h, 0] - x, x - boxes[h, 2], 0.0)
-                    gap_y = max(boxes[h, 1] - y, y - boxes[h, 3], 0.0)
-                    if gap_x * gap_x + gap_y * gap_y < nearest * nearest or nearest <= 0.0:
-                        nearest = min(nearest, footprint_distance(x, y, rings[h], sizes[h]))
-                guide[GUIDE_NEAREST] = nearest
+                guide[GUIDE_NEAREST] = track_clearance(
+                    track[flown + row, 0], track[flown + row, 1], track[flown + row, 2], rings,
+                    sizes, tops, boxes, guide[GUIDE_NEAREST])
             rows += logged
             guide[GUIDE_LAST_TIME] = setpoint[0, LEG_TIME] + done * dt
             if status != S.STATUS_OK:
