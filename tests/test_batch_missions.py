@@ -162,7 +162,7 @@ def test_the_footprint_distance_is_the_metrics_one(x: float, y: float) -> None:
 def test_the_segment_distance_is_shapelys(ax: float, ay: float, bx: float, by: float) -> None:
     line = shapely.Point(ax, ay) if (ax, ay) == (bx, by) else shapely.LineString(
         [(ax, ay), (bx, by)])
-    with np.errstate(divide="ignore"):  # shapely's own warning for a segment of length ~0
+    with np.errstate(divide="ignore", invalid="ignore"):  # shapely, a segment of length ~0
         expected = float(shapely.distance(line, POLYGON))
     assert K.segment_distance(ax, ay, bx, by, BOX, len(BOX)) == pytest.approx(expected,
                                                                               abs=1e-9)

@@ -251,7 +251,7 @@ def _cross_track(track: np.ndarray, scenario: Scenario,
     return K.cross_track(np.ascontiguousarray(track), segments)
 
 
-def _described(error: Exception) -> str:
+def _described(error: BaseException) -> str:
     """An unexpected error in one line: its type, message and where it was raised."""
     import traceback
 
@@ -363,10 +363,10 @@ class _Run:
         self.follower = WaypointFollower(self.simulation, [plan.start, *plan.waypoints],
                                          plan.guidance, tick=self.tick, avoider=self.avoider)
         self.limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
-        # about block_time s between returns at most (1 s: Ctrl-C is heard); the follower decides
-        # at the same ticks whatever it is, since the compiled guidance returns at every tick
-        # where the follower acts
-        # at most block_steps steps (a batch's scratch track holds a block of each mission)
+        # at most block_time s (1 s: Ctrl-C is heard) and block_steps steps (a batch's scratch
+        # track holds a block of each mission) between returns; the follower decides at the same
+        # ticks whatever they are, since the compiled guidance returns at every tick where the
+        # follower acts
         ticks = round(block_time / (self.tick * plan.simulation.dt))
         if block_steps is not None:
             ticks = min(ticks, block_steps // self.tick)
@@ -431,7 +431,7 @@ class _Run:
         else:  # guidance, geometry...: keep what was flown, say what failed
             self.status = "error"
             self.message = (f"the flight stopped at t = {self.simulation.time:.3f} s: "
-                            f"{_described(error)}")  # type: ignore[arg-type]
+                            f"{_described(error)}")
 
     def ended(self) -> tuple[MissionStatus, str]:
         """The status and message the flight ended with, before it is judged off track."""
@@ -540,13 +540,11 @@ class _Rows:
         simulation = run.simulation
         total = simulation.steps
         pieces = list(self.pieces)
-        status = run.status
-        if status == "diverged":  # the last good step, off the grid or not, ends the log
+        ground = run.contact is not None and run.contact.hurdle is None  # a ground crash
+        if run.status == "diverged":  # the last good step, off the grid or not, ends the log
             if total % self.every != 0:
                 pieces.append(last)
         else:
-            ground = status == "crashed" and run.contact is not None and (
-                run.contact.hurdle is None)
             if ground and (total - 1) % self.every != 0:  # a ground crash: its step's start,
                 pieces.append(last)  # then the contact
             current = simulation.state
@@ -556,8 +554,7 @@ class _Rows:
         rows = len(positions)
         t = np.minimum(np.arange(rows) * self.every, max(total - 1, 0)) * self.dt
         t[-1] = total * self.dt
-        if run.flight is not None and status == "crashed" and run.contact is not None and (
-                run.contact.hurdle is None):
+        if ground and run.flight is not None:
             t[-1] = run.flight.t[-1]  # the contact, between two steps
         return t, positions
 

@@ -433,10 +433,9 @@ def _check_draws(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
         try:
             Scenario.model_validate(data)
         except pydantic.ValidationError as error:
-            unknown = [".".join(map(str, item["loc"])) for item in error.errors()
-                       if item["type"] == "extra_forbidden"]
-            if unknown:
-                raise InputError(f"{source}: vary/grid path {unknown[0]!r} is not a scenario "
+            unknown = _unknown_field(error)
+            if unknown is not None:
+                raise InputError(f"{source}: vary/grid path {unknown!r} is not a scenario "
                                  "field") from None
             if index == 0:
                 first_error = describe_validation_error(error, "run 0")
@@ -455,19 +454,30 @@ def _check_cells(sweep: Sweep, base: Mapping[str, Any], source: str) -> None:
     """Refuse a grid one of whose cells has no field where a path leads (a gain that the cell's
     controller preset does not have, say): every run of that cell would be invalid."""
     for cell, values in enumerate(grid_cells(sweep)[1:], start=1):
-        data, _ = draw_run(sweep, base, cell * sweep.runs)
+        where = ", ".join(f"{path}: {_cell_value_text(value)}"
+                          for path, value in zip(sweep.grid, values, strict=True))
+        try:
+            data, _ = draw_run(sweep, base, cell * sweep.runs)
+        except InputError as error:  # a path that leads nowhere in this cell's scenario
+            raise InputError(f"{source}: grid cell {where}: {error}") from None
         try:
             Scenario.model_validate(data)
         except pydantic.ValidationError as error:
-            unknown = [".".join(map(str, item["loc"])) for item in error.errors()
-                       if item["type"] == "extra_forbidden"]
-            if unknown:
-                where = ", ".join(f"{path}: {_cell_value_text(value)}"
-                                  for path, value in zip(sweep.grid, values, strict=True))
-                raise InputError(f"{source}: vary/grid path {unknown[0]!r} is not a field of "
+            unknown = _unknown_field(error)
+            if unknown is not None:
+                raise InputError(f"{source}: vary/grid path {unknown!r} is not a field of "
                                  f"the scenario of grid cell {where}") from None
         except QuadpilotError:
             pass  # a bad value, not a missing field: recorded run by run
+
+
+def _unknown_field(error: pydantic.ValidationError) -> str | None:
+    """The first field a scenario's validation found that the scenario has not (a path of a
+    sweep that leads nowhere), dotted; None if there is none."""
+    for item in error.errors():
+        if item["type"] == "extra_forbidden":
+            return ".".join(map(str, item["loc"]))
+    return None
 
 
 def _quadpilot_version() -> str:
