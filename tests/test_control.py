@@ -25,7 +25,7 @@ def _linear_step(t: np.ndarray, size: float, inertia: float, kp: float, kd: floa
     assert discriminant > 0
     p1 = (-kd + math.sqrt(discriminant)) / (2 * inertia)
     p2 = (-kd - math.sqrt(discriminant)) / (2 * inertia)
-    return size * (1 + (p2 * np.exp(p1 * t) - p1 * np.exp(p2 * t)) / (p1 - p2))
+    return np.asarray(size * (1 + (p2 * np.exp(p1 * t) - p1 * np.exp(p2 * t)) / (p1 - p2)))
 
 
 @pytest.mark.parametrize("ideal", [True, False])

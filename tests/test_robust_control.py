@@ -30,8 +30,9 @@ EAST_WIND = qp.Environment(wind=qp.Wind(velocity=(0.0, 5.0, 0.0)))  # a steady 5
 def _position_error(flight: qp.Flight, target: tuple[float, float, float]) -> np.ndarray:
     """Distance (m) of every logged state from ``target`` = (x, y, altitude)."""
     north, east, altitude = target
-    return np.sqrt((flight.states[:, S.X] - north) ** 2 + (flight.states[:, S.Y] - east) ** 2
-                   + (-flight.states[:, S.Z] - altitude) ** 2)
+    return np.asarray(np.sqrt((flight.states[:, S.X] - north) ** 2
+                              + (flight.states[:, S.Y] - east) ** 2
+                              + (-flight.states[:, S.Z] - altitude) ** 2))
 
 
 def _hover_in_wind(preset: str, seconds: float) -> tuple[qp.Simulation, qp.Flight]:

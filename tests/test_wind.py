@@ -48,8 +48,9 @@ def _dryden(axis: int, sigma: float, scale: float, speed: float, omega: np.ndarr
     """MIL-F-8785C one-sided Dryden spectrum Φ(ω), per rad/s (∫₀^∞ Φ dω = σ²)."""
     r = scale * omega / speed
     if axis == 0:
-        return sigma**2 * (2.0 * scale / (math.pi * speed)) / (1.0 + r**2)
-    return sigma**2 * (scale / (math.pi * speed)) * (1.0 + 3.0 * r**2) / (1.0 + r**2) ** 2
+        return np.asarray(sigma**2 * (2.0 * scale / (math.pi * speed)) / (1.0 + r**2))
+    return np.asarray(sigma**2 * (scale / (math.pi * speed)) * (1.0 + 3.0 * r**2)
+                      / (1.0 + r**2) ** 2)
 
 
 # -- turbulence statistics ------------------------------------------------------------------------
