@@ -55,7 +55,7 @@ def best_of(repeats: int, call: Callable[[], object]) -> tuple[float, object]:
 def queries(scenario: Scenario, hurdle_map: HurdleMap, pairs: int) -> list[Query]:
     """The detours of the scenario's legs, then ``pairs`` random blocked pairs (seeded)."""
     found: list[Query] = []
-    for here, there in itertools.pairwise([scenario.start, *scenario.waypoints]):
+    for here, there in itertools.pairwise([scenario.start, *scenario.positions]):
         hurdles = hurdle_map.relevant(min(here[2], there[2]))
         start, end = (here[0], here[1]), (there[0], there[1])
         if hurdle_map.blocked(start, end, hurdles):

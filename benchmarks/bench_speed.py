@@ -147,7 +147,7 @@ def planning_time() -> float:
     plans = []
     for path in sorted(suite.glob("*.yaml")):
         scenario = qp.load_scenario(path)
-        for here, there in itertools.pairwise(scenario.waypoints):
+        for here, there in itertools.pairwise(scenario.positions):
             plans.append((HurdleMap(scenario), (here[0], here[1]), (there[0], there[1])))
     started = time.perf_counter()
     for hurdle_map, start, end in plans:

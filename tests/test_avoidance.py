@@ -33,7 +33,7 @@ from quadpilot.guidance.waypoints import (
     WaypointFollower,
 )
 from quadpilot.plots import mission_figures
-from quadpilot.scenario import Avoidance, Hurdle, Scenario, parse_scenario
+from quadpilot.scenario import Avoidance, Hurdle, Scenario, WaypointEntry, parse_scenario
 
 SUITE = sorted((Path(__file__).resolve().parent.parent / "scenarios" / "suite").glob("*.yaml"))
 
@@ -326,7 +326,7 @@ def test_a_route_lost_in_flight_ends_hovering_with_the_reason() -> None:
     # drag-free, so that the vehicle is hovering at waypoint 1 when it is reached
     simulation = qp.Simulation(qp.Vehicle.preset("luukkonen2011", aerodynamics=None),
                                np.zeros(12))
-    follower = WaypointFollower(simulation, [scenario.start, *scenario.waypoints],
+    follower = WaypointFollower(simulation, [scenario.start, *scenario.positions],
                                 scenario.guidance, tick=20, avoider=Blocked())
     while True:
         state = simulation.state
@@ -390,7 +390,7 @@ def _scenario(layout: Layout, waypoints: Waypoints) -> Scenario:
     hurdles = [Hurdle(name=f"h{i}", vertices=vertices) for i, vertices in enumerate(layout)]
     # the paper's drag-free model: these check the avoider's geometry, and drag makes the vehicle
     # lag its set-point and cut a corner inside the acceptance radius (1 % of the path)
-    return Scenario(name="random", waypoints=waypoints, hurdles=hurdles,
+    return Scenario(name="random", waypoints=list[WaypointEntry](waypoints), hurdles=hurdles,
                     vehicle={"preset": "luukkonen2011", "aerodynamics": None})
 
 
@@ -434,7 +434,7 @@ def test_random_hurdles_are_never_entered_in_flight(layout: Layout, waypoints: W
         # refused before take-off: then there must really be no safe route
         assert reference.reference_length(scenario) is None or any(
             HurdleMap(scenario).shortest_route(a[:2], b[:2], tuple(range(len(layout)))) is None
-            for a, b in itertools.pairwise(scenario.waypoints))
+            for a, b in itertools.pairwise(scenario.positions))
         return
     assert summary["reached_all_waypoints"]
     assert not summary["collided"]
@@ -518,7 +518,7 @@ def fly_pushed(scenario: Scenario, push: Callable[[float, np.ndarray], tuple[flo
     vehicle = scenario.build_vehicle().model_copy(update={"aerodynamics": None})
     simulation = Pushed(vehicle, state0, controller=scenario.build_controller(),
                         dt=scenario.simulation.dt, push=push)
-    follower = WaypointFollower(simulation, [scenario.start, *scenario.waypoints],
+    follower = WaypointFollower(simulation, [scenario.start, *scenario.positions],
                                 scenario.guidance, tick=scenario.guidance_steps(),
                                 avoider=avoider)
     positions: dict[float, tuple[float, float, float]] = {}

@@ -36,6 +36,27 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "landing": ("paper-square", {"guidance.land": True, "waypoints": [[0, 0, 3], [4, 0, 3]]}),
     "gusts-robust": ("paper-hurdle", {"controller": {"preset": "robust"}, "environment.wind": {
         "speed": 2.0, "gusts": [{"start": 5.0, "duration": 2.0, "velocity": [0, 4, 0]}]}}),
+    # smooth trajectories: segments passed at ticks, stops and replans from them, holds, headings
+    "smooth-hurdle": ("paper-hurdle", {"guidance.trajectory": "minimum_snap"}),
+    "smooth-turbulent": ("paper-hurdle", {"guidance.trajectory": "minimum_snap",
+                                          "environment.wind": {"speed": 3.0,
+                                                               "from_direction": 90.0,
+                                                               "turbulence": "moderate",
+                                                               "seed": 4}}),
+    "smooth-paper-avoider": ("paper-hurdle", {"guidance.trajectory": "minimum_snap",
+                                              "avoidance.method": "paper"}),
+    "smooth-pushed": ("paper-hurdle", {"guidance.trajectory": "minimum_snap", "environment.wind": {
+        "gusts": [{"start": 13.0, "duration": 3.0, "velocity": [0, 6, 0]}]}}),
+    "smooth-held-headings": ("paper-square", {"guidance.trajectory": "minimum_snap",
+                                              "simulation.log_rate": 50.0, "waypoints": [
+        [0, 0, 5], {"position": [10, 0, 5], "heading": 90.0},
+        {"position": [10, 10, 5], "hold": 1.5, "heading": 180.0}, [0, 10, 6],
+        {"position": [0, 0, 5], "heading": -45.0}]}),
+    "smooth-pillars": (str(SUITE / "07-pillar-field.yaml"),
+                       {"guidance.trajectory": "minimum_snap"}),
+    "smooth-landing": ("paper-square", {"guidance.trajectory": "minimum_snap",
+                                        "guidance.land": True,
+                                        "waypoints": [[0, 0, 3], [4, 0, 3], [4, 3, 3]]}),
 }
 THROUGH_A_BOX = (  # no avoidance: the body touches the box
     "name: through-a-box\nstart: [0, 0, 0]\nwaypoints: [[0, 0, 2], [10, 0, 2]]\n"

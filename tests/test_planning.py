@@ -97,7 +97,7 @@ def outside_points(hurdle_map: HurdleMap, hurdles: tuple[int, ...], count: int,
 def test_routes_are_the_full_graphs_on_every_map(path: Path) -> None:
     scenario = qp.load_scenario(path)
     hurdle_map = HurdleMap(scenario)
-    points = [scenario.start, *scenario.waypoints]
+    points = [scenario.start, *scenario.positions]
     detours = 0
     for here, there in itertools.pairwise(points):  # the legs, as check_route plans them
         hurdles = hurdle_map.relevant(min(here[2], there[2]))
@@ -241,13 +241,13 @@ def test_the_reference_length_is_kept_per_map_and_waypoints() -> None:
     assert reference._reference_length.cache_info().hits == hits + 1
     # computed afresh, it is the same number
     shapes = reference.hurdle_shapes(scenario)
-    waypoints = tuple(tuple(map(float, point)) for point in scenario.waypoints)
+    waypoints = tuple(tuple(map(float, point)) for point in scenario.positions)
     assert reference._reference_length.__wrapped__(
         shapes, scenario.avoidance.clearance, waypoints) == exact
     # other waypoints, clearance or hurdles: computed for them
     farther = scenario.model_copy(update={"waypoints": [*scenario.waypoints, (30.0, 0.0, 10.0)]})
     assert reference.reference_length(farther) == pytest.approx(
-        exact + math.dist(scenario.waypoints[-1][:2], (30.0, 0.0)))  # a clear last leg
+        exact + math.dist(scenario.positions[-1][:2], (30.0, 0.0)))  # a clear last leg
     wider = scenario.model_copy(update={"avoidance": scenario.avoidance.model_copy(
         update={"clearance": 2.0})})
     assert reference.reference_length(wider) > exact  # type: ignore[operator]

@@ -267,8 +267,8 @@ def test_guidance_and_the_controller_fly_on_the_estimate() -> None:
     assert len(reached) == len(SQUARE.waypoints)
     # at the last waypoint the estimate, not the truth, is where the waypoint is
     last = flight.t >= reached[-1]
-    assert abs(flight.column("x_est")[last][0] - SQUARE.waypoints[-1][0]) < 0.5
-    assert abs(flight.column("x")[last][0] - SQUARE.waypoints[-1][0]) > 1.0
+    assert abs(flight.column("x_est")[last][0] - SQUARE.positions[-1][0]) < 0.5
+    assert abs(flight.column("x")[last][0] - SQUARE.positions[-1][0]) > 1.0
 
 
 def test_typical_sensors_with_the_ideal_estimator_log_the_samples_and_fly_the_truth() -> None:

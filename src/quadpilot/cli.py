@@ -470,7 +470,7 @@ def fly(
                 except KeyboardInterrupt:  # the figures drawn so far are whole and kept
                     stopped = True
     table = Table("", "", show_header=False, box=None)
-    for key in ("status", "waypoints_reached", "flight_time_s", "path_length_m",
+    for key in ("status", "waypoints_reached", "flight_time_s", "planned_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
                 "collided", "landed", "touchdown_speed_mps", "wind_speed_mean_mps",
                 "wind_speed_max_mps", "detections", "inserted_waypoints", "path_ratio",

@@ -75,6 +75,11 @@ def describe_validation_error(error: pydantic.ValidationError, source: str) -> s
     ``waypoints.0.2``), and what was wrong with it in plain words."""
     problems = []
     for item in error.errors():
-        path = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        parts = list(item["loc"])
+        for at in range(len(parts) - 2):  # a waypoint's form (a list or a mapping) is no field
+            if parts[at] == "waypoints" and parts[at + 2] in ("point", "waypoint"):
+                del parts[at + 2]
+                break
+        path = ".".join(str(part) for part in parts) or "(top level)"
         problems.append(f"{path}: {problem_words(item)}")
     return f"{source}: " + "; ".join(problems)

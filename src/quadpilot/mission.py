@@ -21,12 +21,15 @@ from quadpilot.core import guidance as K
 from quadpilot.core import state as S
 from quadpilot.errors import InputError
 from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
+from quadpilot.guidance import minimum_snap
 from quadpilot.guidance.avoidance import HurdleMap
+from quadpilot.guidance.minimum_snap import Trajectory
 from quadpilot.guidance.waypoints import (
     Avoider,
     Detection,
     GeometricAvoider,
     PaperAvoider,
+    TrajectoryPlanner,
     WaypointFollower,
 )
 from quadpilot.scenario import Scenario, load_scenario
@@ -76,6 +79,9 @@ class Mission:
     cross_track_m: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0),
                                                   repr=False, compare=False)
     contact: Contact | None = None  # what a crashed flight hit, where and how fast
+    # the planned motion of every leg or trajectory started, and the holds, s
+    planned_time: float | None = None
+    trajectories: tuple[Trajectory, ...] = ()  # with guidance.trajectory minimum_snap, as planned
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the log as CSV (:meth:`Flight.to_csv`)."""
@@ -151,6 +157,7 @@ def summarize(mission: Mission, t: np.ndarray, track: np.ndarray,
         "waypoints": len(scenario.waypoints),
         "flight_time_s": float(mission.finished_at if mission.finished_at is not None
                                else t[-1]),
+        "planned_time_s": mission.planned_time,
         "simulated_time_s": float(t[-1]),
         "path_length_m": K.path_length(track, 0, len(track), 3),
         "rms_cross_track_m": float(np.sqrt(np.mean(cross_track**2))),
@@ -246,7 +253,7 @@ def _cross_track(track: np.ndarray, scenario: Scenario,
     if legs:
         segments = np.array(legs, dtype=np.float64).reshape(-1, 2, 3)
     else:
-        route = np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+        route = np.array([scenario.start, *scenario.positions], dtype=np.float64)
         segments = np.stack([route[:-1], route[1:]], axis=1)
     return K.cross_track(np.ascontiguousarray(track), segments)
 
@@ -295,7 +302,7 @@ def _hurdle_crash(simulation: Simulation, radius: float, name: str) -> FlightCra
 def check_route(plan: Scenario, hurdle_map: HurdleMap) -> None:
     """Refuse, before take-off, a route the geometric avoider cannot fly: a point inside a hurdle
     grown by the clearance, or a waypoint that no route keeping the clearance reaches."""
-    points = [("start", plan.start), *((f"waypoint {i}", p) for i, p in enumerate(plan.waypoints))]
+    points = [("start", plan.start), *((f"waypoint {i}", p) for i, p in enumerate(plan.positions))]
     for label, point in points:
         hurdle = hurdle_map.inside((point[0], point[1]), hurdle_map.relevant(point[2]))
         if hurdle is not None:
@@ -344,10 +351,12 @@ class _Run:
         self.plan = plan
         self.started = time.perf_counter()
         self.hurdle_map = HurdleMap(plan)
+        self.guidance_map = self.hurdle_map  # the avoider's and the compiled guidance's
         self.avoider: Avoider | None = None
         if plan.hurdles and plan.avoidance.method == "geometric":
             check_route(plan, self.hurdle_map)
-            self.avoider = GeometricAvoider(self.hurdle_map, plan.avoidance.lookahead)
+            self.guidance_map = planning_map(plan, self.hurdle_map)
+            self.avoider = GeometricAvoider(self.guidance_map, plan.avoidance.lookahead)
         elif plan.hurdles and plan.avoidance.method == "paper":
             self.avoider = PaperAvoider(plan)
         self.reference = self.hurdle_map.reference_length()
@@ -360,8 +369,13 @@ class _Run:
             attitude_model=plan.simulation.attitude, sensors=plan.sensors,
             estimator=plan.estimator)
         self.tick = plan.guidance_steps()
-        self.follower = WaypointFollower(self.simulation, [plan.start, *plan.waypoints],
-                                         plan.guidance, tick=self.tick, avoider=self.avoider)
+        count = len(plan.waypoints)
+        self.follower = WaypointFollower(
+            self.simulation, [plan.start, *plan.positions], plan.guidance, tick=self.tick,
+            avoider=self.avoider, planner=trajectory_planner(plan, self.hurdle_map, self.tick,
+                                                             self.avoider),
+            holds=[0.0, *(plan.hold_at(i) for i in range(count))],
+            headings=[None, *(plan.heading_at(i) for i in range(count))])
         self.limit = step_count(plan.simulation.time_limit, plan.simulation.dt)
         # at most block_time s (1 s: Ctrl-C is heard) and block_steps steps (a batch's scratch
         # track holds a block of each mission) between returns; the follower decides at the same
@@ -460,7 +474,76 @@ class _Run:
             inserted=tuple(follower.inserted), legs=tuple(follower.legs),
             reference_length_m=self.reference,
             cross_track_m=_cross_track(track, self.plan, follower.legs),
-            min_clearance_m=self.nearest(), contact=self.contact), t)
+            min_clearance_m=self.nearest(), contact=self.contact,
+            planned_time=follower.planned_time,
+            trajectories=tuple(follower.trajectories)), t)
+
+
+# How much farther than the clearance a trajectory's detour is planned, as a share of it
+TRAJECTORY_MARGIN = 0.1
+# How far a trajectory may stray from the straight chords between its points, m
+TRAJECTORY_CORRIDOR = 1.0
+
+
+def planning_map(plan: Scenario, hurdle_map: HurdleMap) -> HurdleMap:
+    """The map the geometric avoider plans on: ``hurdle_map`` itself, or with
+    ``guidance.trajectory: minimum_snap`` the hurdles grown by TRAJECTORY_MARGIN more than the
+    clearance, so that the smooth trajectory through the detour's corners (which lie on the
+    grown outline) has room to curve without coming nearer than the clearance (kept only where
+    the route can still be flown on it: a narrower gap keeps the plain map)."""
+    if plan.guidance.trajectory != "minimum_snap":
+        return hurdle_map
+    clearance = plan.avoidance.clearance * (1.0 + TRAJECTORY_MARGIN)
+    avoidance = plan.avoidance.model_copy(update={"clearance": clearance})
+    wide = HurdleMap(plan.model_copy(update={"avoidance": avoidance}))
+    try:
+        check_route(plan, wide)
+    except InputError:
+        return hurdle_map
+    return wide
+
+
+def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
+                       avoider: Avoider | None) -> TrajectoryPlanner | None:
+    """The planner of smooth trajectories a ``minimum_snap`` scenario flies with (None with
+    ``stop``): its segments last whole guidance ticks, and with the geometric avoider (whose
+    detours keep the clearance, so that a trajectory can be drawn in toward them) every sample
+    of a trajectory keeps the clearance from the hurdles.  Where the avoider planned on the
+    wider map (:func:`planning_map`) the detour's corners are thinned first, within half that
+    margin (an arc of a grown outline is many close corners, each a joint to pass), and the
+    quicker trajectory of the two is kept."""
+    if plan.guidance.trajectory != "minimum_snap":
+        return None
+    guidance = plan.guidance
+    clear = hurdle_map.keeps_clearance if isinstance(avoider, GeometricAvoider) else None
+    thinning = 0.0
+    if isinstance(avoider, GeometricAvoider) and avoider.map is not hurdle_map:
+        thinning = 0.5 * (avoider.map.clearance - hurdle_map.clearance)
+    speed = float(guidance.cruise_speed)
+    acceleration = float(guidance.acceleration)
+    max_tilt = plan.trajectory_max_tilt()
+    gravity = float(plan.environment.gravity)
+    quantum = tick * plan.simulation.dt
+
+    def planner(points: np.ndarray) -> Trajectory | None:
+        if np.all(np.abs(points[1:, :3] - points[0, :3]) <= 1e-9):
+            return None  # nowhere to go (a turn in place is a leg's)
+        routes = [points]
+        if thinning > 0.0:
+            thin = minimum_snap.thinned(points, thinning)
+            if len(thin) < len(points):
+                routes.append(thin)
+        trajectory = None
+        for route in routes:  # the quicker of the two (the allocation is no global optimum)
+            found = minimum_snap.plan(route, speed=speed, acceleration=acceleration,
+                                      max_tilt=max_tilt, gravity=gravity, quantum=quantum,
+                                      clear=clear, corridor=TRAJECTORY_CORRIDOR)
+            if found is not None and (trajectory is None
+                                      or found.duration < trajectory.duration):
+                trajectory = found
+        return trajectory
+
+    return planner
 
 
 def fly(scenario: Scenario | str | os.PathLike[str], *,
@@ -492,7 +575,7 @@ def fly(scenario: Scenario | str | os.PathLike[str], *,
             budget = run.decide()
             if budget == 0:
                 break
-            run.took(*simulation.run_ticks(run.guide, run.held, run.hurdle_map.arrays, budget))
+            run.took(*simulation.run_ticks(run.guide, run.held, run.guidance_map.arrays, budget))
             if run.over:
                 break
             if progress is not None:
@@ -649,7 +732,7 @@ def _fly_group(group: list[_Slot], sensed: bool) -> None:
     until its follower acts; then each takes in what it flew."""
     count = len(group)
     simulations = [slot.run.simulation for slot in group]
-    hurdles = [slot.run.hurdle_map.arrays for slot in group]
+    hurdles = [slot.run.guidance_map.arrays for slot in group]
     most_hurdles = max(len(arrays.sizes) for arrays in hurdles)
     most_points = max((arrays.rings.shape[1] for arrays in hurdles), default=1)
     rings = np.zeros((count, most_hurdles, max(most_points, 1), 2))

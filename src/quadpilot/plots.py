@@ -120,7 +120,20 @@ def _thinned(mission: Mission, points: int = 4000) -> Mission:
 
 def _planned_route(mission: Mission) -> np.ndarray:
     scenario = mission.scenario
-    return np.array([scenario.start, *scenario.waypoints], dtype=np.float64)
+    return np.array([scenario.start, *scenario.positions], dtype=np.float64)
+
+
+def _draw_trajectories(axes: Any, mission: Mission, three_d: bool = False) -> None:
+    """The smooth trajectories a ``minimum_snap`` flight planned, sampled every 0.05 s."""
+    for index, trajectory in enumerate(mission.trajectories):
+        times = np.arange(0.0, trajectory.duration + 0.05, 0.05)
+        points = trajectory.evaluate(np.minimum(times, trajectory.duration))
+        label = "planned trajectory" if index == 0 else None
+        if three_d:
+            axes.plot(points[:, 1], points[:, 0], points[:, 2], color="tab:purple", lw=1,
+                      label=label)
+        else:
+            axes.plot(points[:, 1], points[:, 0], color="tab:purple", lw=1, label=label)
 
 
 def _draw_hurdles(axes: Any, mission: Mission) -> None:
@@ -144,7 +157,7 @@ def _mean_wind(mission: Mission) -> tuple[float, float, float, float] | None:
     wind = mission.scenario.environment.wind
     if wind is None:
         return None
-    altitude = max(point[2] for point in [mission.scenario.start, *mission.scenario.waypoints])
+    altitude = max(point[2] for point in [mission.scenario.start, *mission.scenario.positions])
     north, east, down = (float(value) for value in np.asarray(wind.mean_at(altitude)))
     return north, east, down, float(altitude)
 
@@ -199,6 +212,7 @@ def plot_track(mission: Mission, path: str | os.PathLike[str]) -> Path:
     _draw_hurdles(track, mission)
     # x north is drawn up and y east to the right, as on a map
     track.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
+    _draw_trajectories(track, mission)
     track.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
     _draw_mean_wind(track, mission, route)
     track.set_xlabel("y (east) [m]")
@@ -276,6 +290,7 @@ def plot_3d(mission: Mission, path: str | os.PathLike[str]) -> Path:
             axes.plot([corner[1]] * 2, [corner[0]] * 2, [0.0, ceiling], color="0.45", lw=1)
     axes.plot(route[:, 1], route[:, 0], route[:, 2], "k--", lw=1, marker="o", ms=4,
               label="planned route")
+    _draw_trajectories(axes, mission, three_d=True)
     axes.plot(flight.states[:, 1], flight.states[:, 0], flight.altitude, "tab:blue", lw=1.6,
               label="flown")
     axes.set_xlabel("y (east) [m]")
@@ -300,6 +315,7 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
         axes.plot(y, x, color="tab:red", lw=0.9, ls=":",
                   label=f"grown by {scenario.avoidance.clearance:g} m" if index == 0 else None)
     axes.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
+    _draw_trajectories(axes, mission)
     axes.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
     if mission.inserted:
         inserted = np.array(mission.inserted)

@@ -23,7 +23,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationInfo,
     field_validator,
     model_validator,
@@ -81,6 +83,29 @@ class Hurdle(_Section):
         return shapely.Polygon(self.vertices)
 
 
+class Waypoint(_Section):
+    """A waypoint written as a mapping: where it is, and optionally its own hold and heading."""
+
+    position: Point3 = Field(description="[x, y, altitude] in metres")
+    hold: NonNegative | None = Field(
+        default=None, description="hover here this long, s (default: guidance.hold); a "
+                                  "minimum_snap trajectory comes to rest at a waypoint held "
+                                  "for more than 0 s")
+    heading: Number | None = Field(
+        default=None, description="the heading to turn to on the way here, degrees clockwise "
+                                  "from north (the yaw; default: keep the heading)")
+
+
+def _waypoint_kind(value: Any) -> str:
+    return "waypoint" if isinstance(value, Mapping | Waypoint) else "point"
+
+
+WaypointEntry = Annotated[
+    Annotated[Point3, Tag("point")] | Annotated[Waypoint, Tag("waypoint")],
+    Discriminator(_waypoint_kind),
+]
+
+
 class Avoidance(_Section):
     """How hurdles are detected and avoided."""
 
@@ -98,8 +123,16 @@ class Guidance(_Section):
 
     cruise_speed: Positive = Field(default=2.0, description="speed along each leg, m/s")
     acceleration: Positive = Field(
-        default=1.0, description="peak acceleration when speeding up and slowing down, m/s²"
+        default=1.0, description="peak acceleration when speeding up and slowing down, m/s² "
+                                 "(with trajectory minimum_snap: the trajectory's largest)"
     )
+    trajectory: Literal["stop", "minimum_snap"] = Field(
+        default="stop", description="stop: straight legs flown from rest to rest, stopping at "
+        "every waypoint and detour corner; minimum_snap: one smooth trajectory through them "
+        "(docs/guidance.md, Smooth trajectories)")
+    max_tilt: Positive | None = Field(
+        default=None, description="the largest tilt a minimum_snap trajectory may ask for, rad "
+                                  "(default: half the controller's position.max_tilt)")
     acceptance_radius: Positive = Field(
         default=0.3, description="a waypoint counts as reached within this distance, m"
     )
@@ -171,8 +204,9 @@ class Scenario(_Section):
     environment: Environment = Field(default_factory=Environment)
     start: Point3 = Field(default=(0.0, 0.0, 0.0),
                           description="[x north, y east, altitude up], m: where the flight starts")
-    waypoints: Annotated[list[Point3], Field(min_length=1)] = Field(
-        description="[x, y, altitude] in metres, visited in order"
+    waypoints: Annotated[list[WaypointEntry], Field(min_length=1)] = Field(
+        description="[x, y, altitude] in metres, visited in order; or a mapping {position, "
+                    "hold, heading} for a waypoint with its own hold or heading"
     )
     hurdles: list[Hurdle] = Field(default_factory=list)
     avoidance: Avoidance = Field(default_factory=Avoidance)
@@ -228,14 +262,14 @@ class Scenario(_Section):
         problems: list[InitErrorDetails] = []
         if self.start[2] < 0.0:
             problems.append(_error(("start", 2), "altitude must not be negative", self.start[2]))
-        for index, point in enumerate(self.waypoints):
+        for index, point in enumerate(self.positions):
             if point[2] < 0.0:
                 problems.append(_error(("waypoints", index, 2), "altitude must not be negative",
                                        point[2]))
         for index, hurdle in enumerate(self.hurdles):
             polygon = hurdle.polygon()
             for label, point in [("start", self.start),
-                                 *((f"waypoint {i}", p) for i, p in enumerate(self.waypoints))]:
+                                 *((f"waypoint {i}", p) for i, p in enumerate(self.positions))]:
                 below_top = hurdle.height is None or point[2] < hurdle.height
                 if below_top and polygon.covers(shapely.Point(point[0], point[1])):
                     problems.append(_error(
@@ -250,7 +284,7 @@ class Scenario(_Section):
         gravity = self.environment.gravity
         max_tilt = self.build_controller().position.max_tilt
         tilt_limited = gravity * math.tan(max_tilt)
-        route = [self.start, *self.waypoints]
+        route = [self.start, *self.positions]
         horizontal = bool(self.hurdles) or any(  # only tilting moves the vehicle sideways
             (here[0], here[1]) != (there[0], there[1]) for here, there in itertools.pairwise(route))
         if gravity > 0.0 and horizontal and self.guidance.acceleration > tilt_limited:
@@ -260,6 +294,12 @@ class Scenario(_Section):
                 f"controller.position.max_tilt = {math.degrees(max_tilt):.4g}° allows at most "
                 f"g·tan({math.degrees(max_tilt):.4g}°) = {tilt_limited:.3g} m/s²",
                 self.guidance.acceleration))
+        if self.guidance.max_tilt is not None and self.guidance.max_tilt >= max_tilt:
+            problems.append(_error(
+                ("guidance", "max_tilt"), f"{self.guidance.max_tilt:g} rad is not below the "
+                f"controller's tilt limit, controller.position.max_tilt = {max_tilt:.4g} rad: "
+                "the controller needs tilt to spare to correct its errors",
+                self.guidance.max_tilt))
         for path, message, value in check_sensing(self.sensors, self.estimator,
                                                   self.simulation.dt):
             problems.append(_error(path, message, value))
@@ -276,6 +316,33 @@ class Scenario(_Section):
         if problems:
             raise pydantic.ValidationError.from_exception_data("Scenario", problems)
         return self
+
+    @property
+    def positions(self) -> list[tuple[float, float, float]]:
+        """The waypoints' positions ``[x, y, altitude]`` (m), in order."""
+        points = (entry.position if isinstance(entry, Waypoint) else entry
+                  for entry in self.waypoints)
+        return [(float(point[0]), float(point[1]), float(point[2])) for point in points]
+
+    def hold_at(self, index: int) -> float:
+        """How long the vehicle hovers at waypoint ``index``, s."""
+        entry = self.waypoints[index]
+        if isinstance(entry, Waypoint) and entry.hold is not None:
+            return float(entry.hold)
+        return float(self.guidance.hold)
+
+    def heading_at(self, index: int) -> float | None:
+        """The heading waypoint ``index`` asks for, rad (None: keep the heading)."""
+        entry = self.waypoints[index]
+        if isinstance(entry, Waypoint) and entry.heading is not None:
+            return math.radians(entry.heading)
+        return None
+
+    def trajectory_max_tilt(self) -> float:
+        """The largest tilt a minimum_snap trajectory may ask for, rad."""
+        if self.guidance.max_tilt is not None:
+            return float(self.guidance.max_tilt)
+        return 0.5 * float(self.build_controller().position.max_tilt)
 
     def hurdle_name(self, index: int) -> str:
         """The name of hurdle ``index`` (its own, or 'hurdle N')."""

@@ -20,7 +20,7 @@ from quadpilot.core import params as P
 from quadpilot.core import state as S
 from quadpilot.core import trajectory as T
 from quadpilot.core.control import ATTITUDE_MODE, LEG_MODE, POSITION_MODE, SETPOINT_SIZE, control
-from quadpilot.core.dynamics import quaternion_from_euler
+from quadpilot.core.dynamics import density_ratio, quaternion_from_euler
 from quadpilot.core.guidance import HurdleArrays
 from quadpilot.core.loop import (
     AGG_ESTIMATE_ATTITUDE2,
@@ -393,6 +393,34 @@ def flight_aggregates(aggregates: np.ndarray, dt: float) -> dict[str, float]:
     }
 
 
+def _segment_stop(values: np.ndarray, acceleration: float) -> np.ndarray:
+    """A trajectory segment that brings a set-point at ``values`` (position mode, NED) to rest:
+    on every axis the velocity v0 (2τ³ − 3τ² + 1) + T a0 (τ³ − 2τ² + τ) of
+    :func:`quadpilot.core.trajectory.stop_profile`, from the set-point's velocity v0 and
+    acceleration a0, over T = 1.5 |v0| / ``acceleration`` (shorter if it is already slowing down,
+    so that it does not turn back), the heading held."""
+    velocity = values[4:7]
+    accel = values[7:10]
+    speed = float(np.linalg.norm(velocity))
+    duration = 1.5 * speed / acceleration
+    along = float(accel @ velocity) / speed if speed > 0.0 else 0.0
+    if along < 0.0:
+        duration = min(duration, 3.0 * speed / -along)
+    duration = max(duration, 1e-6)
+    row = np.zeros(SETPOINT_SIZE)
+    order = T.SEGMENT_ORDER
+    for axis in range(3):
+        base = T.LEG_COEFFICIENTS + order * axis
+        v0 = duration * velocity[axis]
+        a0 = duration * duration * accel[axis]
+        row[base : base + 5] = (values[axis], v0, 0.5 * a0, -v0 - 2.0 * a0 / 3.0,
+                                0.5 * v0 + 0.25 * a0)
+    row[T.LEG_COEFFICIENTS + 3 * order] = values[3]
+    row[T.LEG_LENGTH] = duration
+    row[T.LEG_KIND] = T.KIND_SEGMENT
+    return row
+
+
 @dataclass(frozen=True)
 class KernelArrays:
     """Simulations stacked for a batched call (:meth:`Simulation.kernel_arrays`): one row each
@@ -653,10 +681,11 @@ class Simulation:
         self._advance(rows, kernel_mode, n_steps)
 
     def leg(self, start: ArrayLike, end: ArrayLike, *, speed: float, acceleration: float,
-            yaw: float = 0.0) -> np.ndarray:
+            yaw: float = 0.0, yaw_change: float = 0.0) -> np.ndarray:
         """The description of a straight leg from ``start`` to ``end`` (``[x, y, altitude]``, m),
         flown from rest to rest at ``speed`` (m/s) with ``acceleration`` (m/s²), for
-        :meth:`run_leg`."""
+        :meth:`run_leg`; its heading turns from ``yaw`` by ``yaw_change`` (rad) in step with the
+        distance covered."""
         begin = np.asarray(start, dtype=np.float64)
         finish = np.asarray(end, dtype=np.float64)
         if begin.shape != (3,) or finish.shape != (3,) or not (
@@ -672,15 +701,56 @@ class Simulation:
         if length > 0.0:
             row[T.LEG_DIRECTION : T.LEG_DIRECTION + 3] = delta / length
         row[T.LEG_YAW] = yaw
+        row[T.LEG_YAW_CHANGE] = yaw_change
         row[T.LEG_LENGTH] = length
         row[T.LEG_SPEED] = speed
         row[T.LEG_ACCELERATION] = acceleration
         return row
 
+    def segment(self, coefficients: np.ndarray, duration: float) -> np.ndarray:
+        """The description of one segment of a smooth trajectory, for :meth:`run_leg`:
+        ``coefficients`` (4, 8) are those of x, y, altitude (m) and yaw (rad), each a polynomial
+        of degree 7 in τ = t / ``duration`` (s) (:class:`quadpilot.guidance.minimum_snap.
+        Trajectory`).  The set-point it gives feeds forward, besides the segment's own motion,
+        the acceleration the vehicle's modelled drag takes away in still air
+        (:func:`quadpilot.core.trajectory.segment_drag_feedforward`), with the drag of the air at
+        the segment's start."""
+        values = np.asarray(coefficients, dtype=np.float64)
+        if values.shape != (4, T.SEGMENT_ORDER) or not np.all(np.isfinite(values)):
+            raise InputError(f"a segment's coefficients must be (4, {T.SEGMENT_ORDER}) finite "
+                             "numbers")
+        if not (duration > 0.0 and math.isfinite(duration)):
+            raise InputError("a segment's duration must be a positive number of seconds")
+        row = np.zeros(SETPOINT_SIZE)
+        ned = values * np.array([[1.0], [1.0], [-1.0], [1.0]])
+        row[T.LEG_COEFFICIENTS : T.LEG_COEFFICIENTS + 4 * T.SEGMENT_ORDER] = ned.ravel()
+        row[T.LEG_LENGTH] = duration
+        row[T.LEG_KIND] = T.KIND_SEGMENT
+        self._write_drag(row, -float(values[2, 0]))
+        return row
+
+    def _write_drag(self, row: np.ndarray, z: float) -> None:
+        """The ``SEGMENT_DRAG_*`` entries of a segment's row: the vehicle's drag per unit mass,
+        level at hover in still air at NED height ``z`` (none without its aerodynamics)."""
+        params = self._params
+        if params[P.AERODYNAMICS] == 0.0:
+            return
+        ratio = float(density_ratio(params, z))
+        mass = params[P.MASS]
+        if self._gains[G.IDEAL] == 0.0:  # rotors: their drag goes with the hover speed
+            hover = math.sqrt(mass * params[P.GRAVITY]
+                              / (4.0 * params[P.THRUST_COEFFICIENT] * ratio))
+            rotors = 4.0 * hover * ratio / mass
+            row[T.SEGMENT_DRAG_LINEAR] = rotors * params[P.ROTOR_DRAG]
+            row[T.SEGMENT_DRAG_LINEAR_VERTICAL] = rotors * params[P.INDUCED_DRAG]
+        row[T.SEGMENT_DRAG_QUADRATIC] = (ratio * 0.5 * (params[P.BODY_DRAG_X]
+                                                        + params[P.BODY_DRAG_Y]) / mass)
+        row[T.SEGMENT_DRAG_QUADRATIC_VERTICAL] = ratio * params[P.BODY_DRAG_Z] / mass
+
     @staticmethod
     def leg_duration(leg: np.ndarray) -> float:
         """How long the moving set-point of ``leg`` takes to reach its end, s."""
-        if leg[T.LEG_KIND] == T.KIND_STOP:
+        if leg[T.LEG_KIND] == T.KIND_STOP or leg[T.LEG_KIND] == T.KIND_SEGMENT:
             return float(leg[T.LEG_LENGTH])
         return float(T.profile_duration(leg[T.LEG_LENGTH], leg[T.LEG_SPEED],
                                         leg[T.LEG_ACCELERATION]))
@@ -698,6 +768,9 @@ class Simulation:
         """A leg that brings the moving set-point of ``leg``, ``since_start`` s after it started,
         smoothly to rest where it is heading, decelerating at about ``acceleration`` m/s²."""
         values = np.zeros(SETPOINT_SIZE)
+        if leg[T.LEG_KIND] == T.KIND_SEGMENT:  # from the motion alone, not its drag's share
+            T.segment_setpoint(leg, since_start, values)
+            return _segment_stop(values, acceleration)
         T.leg_setpoint(leg, since_start, values)
         direction = leg[T.LEG_DIRECTION : T.LEG_DIRECTION + 3]
         speed = max(float(values[4:7] @ direction), 0.0)
@@ -708,7 +781,7 @@ class Simulation:
         row = np.zeros(SETPOINT_SIZE)
         row[T.LEG_START : T.LEG_START + 3] = values[0:3]
         row[T.LEG_DIRECTION : T.LEG_DIRECTION + 3] = direction
-        row[T.LEG_YAW] = leg[T.LEG_YAW]
+        row[T.LEG_YAW] = values[3]  # where the heading was
         row[T.LEG_LENGTH] = duration
         row[T.LEG_SPEED] = speed
         row[T.LEG_ACCELERATION] = accel

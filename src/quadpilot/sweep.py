@@ -139,8 +139,9 @@ class Sweep(_Spec):
 
 
 SUMMARY_FIELDS = (
-    "reached_all_waypoints", "waypoints_reached", "flight_time_s", "path_length_m",
-    "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "saturated_fraction", "collided",
+    "reached_all_waypoints", "waypoints_reached", "flight_time_s", "planned_time_s",
+    "path_length_m", "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg",
+    "saturated_fraction", "collided",
     "min_clearance_m", "detections", "inserted_waypoints", "reference_length_m", "path_ratio",
     "landed", "touchdown_speed_mps", "wind_speed_mean_mps", "wind_speed_max_mps",
     *ESTIMATION_FIELDS, "wall_time_s",

@@ -24,14 +24,15 @@ from quadpilot.core.geometric import NO_DISTURBANCE, geometric_law
 from quadpilot.core.indi import indi_law
 from quadpilot.core.mixer import saturating_rotor_speeds, squared_speeds_from_inputs
 from quadpilot.core.pid import pid_law
+from quadpilot.core.trajectory import LEG_SIZE
 
 # Set-point layouts, one row of SETPOINT_SIZE numbers per step.
 POSITION_MODE = 0  # [x, y, z (NED), yaw, velocity (3), acceleration (3), jerk (3)], NED:
 #                    the position reference with its motion, fed forward
 ATTITUDE_MODE = 1  # [roll, pitch, yaw, u1, p, q, r, unused...]: the inner loop alone, thrust
 #                    given, with the rate at which the desired attitude turns (body axes)
-LEG_MODE = 2  # one row describing a straight leg (quadpilot.core.trajectory), evaluated each step
-SETPOINT_SIZE = 13  # wide enough for every layout
+LEG_MODE = 2  # one row describing a leg (quadpilot.core.trajectory), evaluated each step
+SETPOINT_SIZE = max(13, LEG_SIZE)  # wide enough for every layout
 
 
 @jit

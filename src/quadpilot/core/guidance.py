@@ -34,7 +34,7 @@ from quadpilot.core._jit import jit, jit_parallel
 from quadpilot.core.control import LEG_MODE, SETPOINT_SIZE
 from quadpilot.core.estimation import POSITION, STARTED
 from quadpilot.core.loop import AGG_ON_GROUND, fly_closed_loop, fly_closed_loop_sensing
-from quadpilot.core.trajectory import LEG_TIME
+from quadpilot.core.trajectory import LEG_TIME, segment_position
 
 # The guide: the follower's state between decisions (see WaypointFollower.guide)
 GUIDE_LEG = 0  # the leg being flown (SETPOINT_SIZE entries; its LEG_TIME is set per tick)
@@ -60,7 +60,9 @@ GUIDE_TICK = GUIDE_HAS_PREVIOUS + 1  # steps per tick
 GUIDE_BODY_RADIUS = GUIDE_TICK + 1  # the body's radius for hurdle contacts, m (0: no check)
 GUIDE_NEAREST = GUIDE_BODY_RADIUS + 1  # the least clearance to a hurdle so far, m (inf: none)
 GUIDE_LAST_TIME = GUIDE_NEAREST + 1  # the leg's time after the last step flown, s
-GUIDE_SIZE = GUIDE_LAST_TIME + 1
+GUIDE_PASSING = GUIDE_LAST_TIME + 1  # 1: a trajectory's segment flown on through its end
+GUIDE_ALONG = GUIDE_PASSING + 1  # 1: a trajectory's segment, watched toward its set-point
+GUIDE_SIZE = GUIDE_ALONG + 1
 
 
 
@@ -172,6 +174,18 @@ def track_clearance(x: float, y: float, altitude: float, rings: np.ndarray, size
         if nearest <= 0.0 or gap_x * gap_x + gap_y * gap_y < nearest * nearest:
             nearest = min(nearest, footprint_distance(x, y, rings[h], sizes[h]))
     return nearest
+
+
+@jit
+def sample_clearances(points: np.ndarray, rings: np.ndarray, sizes: np.ndarray,
+                      tops: np.ndarray, boxes: np.ndarray, limit: float) -> np.ndarray:
+    """For each of ``points`` (n, 3: ``[x, y, altitude]``), the least of ``limit`` and its
+    horizontal distance to the hurdles whose ``tops`` it is not above (:func:`track_clearance`)."""
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        out[i] = track_clearance(points[i, 0], points[i, 1], points[i, 2], rings, sizes, tops,
+                                 boxes, limit)
+    return out
 
 
 @jit
@@ -329,6 +343,8 @@ def follower_acts(guide: np.ndarray, held: np.ndarray, now: float, dt: float, x:
         end_altitude = guide[GUIDE_LEG_END + 2]
         acceptance = guide[GUIDE_ACCEPTANCE]
         arrived = now >= guide[GUIDE_ARRIVAL] - 0.5 * dt
+        if arrived and guide[GUIDE_PASSING] != 0.0 and guide[GUIDE_STOPPING] == 0.0:
+            return True  # on into the next segment
         monitor = guide[GUIDE_MONITOR]
         away = distance3(x, y, altitude, end_x, end_y, end_altitude)
         watching = not arrived or (guide[GUIDE_UNTIL_REACHED] != 0.0 and away > acceptance)
@@ -336,11 +352,20 @@ def follower_acts(guide: np.ndarray, held: np.ndarray, now: float, dt: float, x:
             if monitor == MONITOR_PYTHON:
                 return True
             if monitor == MONITOR_GEOMETRIC:
-                point_x, point_y = geometric_lookahead(x, y, end_x, end_y,
+                toward_x = end_x
+                toward_y = end_y
+                toward_altitude = end_altitude
+                if guide[GUIDE_ALONG] != 0.0:  # toward the segment's set-point now
+                    toward_x, toward_y, toward_z = segment_position(
+                        guide[GUIDE_LEG : GUIDE_LEG + SETPOINT_SIZE],
+                        now - guide[GUIDE_LEG_STARTED])
+                    toward_altitude = -toward_z
+                point_x, point_y = geometric_lookahead(x, y, toward_x, toward_y,
                                                        guide[GUIDE_LOOKAHEAD])
                 clearance = guide[GUIDE_CLEARANCE]
-                nearest = clearance_ahead(x, y, point_x, point_y, min(altitude, end_altitude),
-                                          clearance, rings, sizes, grown_tops, boxes)
+                nearest = clearance_ahead(x, y, point_x, point_y,
+                                          min(altitude, toward_altitude), clearance, rings,
+                                          sizes, grown_tops, boxes)
                 if nearest >= clearance:
                     fire_below = math.nan
                 elif nearest < (guide[GUIDE_BAND] if math.isnan(fire_below) else fire_below):

@@ -18,7 +18,7 @@ import shapely.ops
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from quadpilot.core.guidance import HurdleArrays, segment_distance
+from quadpilot.core.guidance import HurdleArrays, sample_clearances, segment_distance
 from quadpilot.core.guidance import paper_detect as flagged_hurdle
 from quadpilot.guidance.reference import HurdleShapes, hurdle_shapes, reference_length
 from quadpilot.scenario import Scenario
@@ -392,6 +392,16 @@ class HurdleMap:
         self.grown = self.geometry.grown
         self.tops = self.geometry.tops
         self.arrays = self.geometry.arrays
+
+    def keeps_clearance(self, points: np.ndarray) -> np.ndarray:
+        """Whether each of ``points`` (n, 3: ``[x, y, altitude]``) keeps the clearance from every
+        hurdle whose top, plus the clearance, is above it."""
+        arrays = self.arrays
+        clearance = float(self.clearance)
+        distances = sample_clearances(np.ascontiguousarray(points, dtype=np.float64),
+                                        arrays.rings, arrays.sizes, arrays.grown_tops,
+                                        arrays.boxes, clearance)
+        return np.asarray(distances >= clearance)
 
     def relevant(self, lowest_altitude: float) -> tuple[int, ...]:
         """The hurdles that reach above ``lowest_altitude`` (top plus clearance): a leg whose

@@ -413,7 +413,7 @@ def reference_length(scenario: Scenario) -> float | None:
     on the start, which the reference leaves out), and is kept for the last
     ``REFERENCE_CACHE_SIZE`` of those: a sweep flies the same map many times."""
     waypoints = tuple((float(x), float(y), float(altitude))
-                      for x, y, altitude in scenario.waypoints)
+                      for x, y, altitude in scenario.positions)
     return _reference_length(hurdle_shapes(scenario), float(scenario.avoidance.clearance),
                              waypoints)
 

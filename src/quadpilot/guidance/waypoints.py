@@ -1,9 +1,11 @@
-"""The waypoint follower: straight legs flown from rest to rest, with hurdle avoidance."""
+"""The waypoint follower: straight legs flown from rest to rest, or smooth minimum-snap
+trajectories, with hurdle avoidance."""
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from quadpilot.core import guidance as K
 from quadpilot.core import trajectory as T
-from quadpilot.core.control import SETPOINT_SIZE
+from quadpilot.core.control import SETPOINT_SIZE, wrap_angle
 from quadpilot.guidance.avoidance import (
     HurdleMap,
     paper_detect,
@@ -19,6 +21,7 @@ from quadpilot.guidance.avoidance import (
     paper_new_waypoint,
     route_length,
 )
+from quadpilot.guidance.minimum_snap import Trajectory
 from quadpilot.scenario import Guidance, Scenario
 from quadpilot.simulation import Simulation
 
@@ -44,6 +47,29 @@ class Decision:
     leg: np.ndarray
     since_start: float
     steps: int
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One segment of a smooth trajectory, as the follower flies it: its ``leg``
+    (:meth:`Simulation.segment`), the point it ends at, the route index of the waypoint there
+    (None: a detour corner or a point of the trajectory's own), whether the trajectory flies on
+    through that point (False: it ends there at rest), and the chords of its sampled curve (the
+    planned legs for the cross-track)."""
+
+    leg: np.ndarray
+    end: Point3
+    waypoint: int | None
+    passing: bool
+    chords: tuple[tuple[Point3, Point3], ...]
+
+
+# A planner of smooth trajectories: the points to pass through (N+1, 4: x, y, altitude, yaw, the
+# yaw NaN where it is free), from rest to rest; None when it finds none that keeps the limits
+# and the clearance (the follower then flies those points stop by stop).
+TrajectoryPlanner = Callable[[np.ndarray], Trajectory | None]
+# The cross-track is measured against the trajectory's curve sampled this often, s.
+CHORD_TIME = 0.25
 
 
 @dataclass(frozen=True)
@@ -263,6 +289,16 @@ class WaypointFollower:
     Decisions are taken every ``tick`` steps.  With no avoider watching, no decision can change
     anything while a leg's set-point is still moving, so those ticks are passed over in one block:
     the result is the same as deciding at every tick, with far fewer returns to Python.
+
+    With a ``planner`` (``guidance.trajectory: minimum_snap``) the follower flies smooth
+    trajectories instead: from each point where it is at rest (the start, a held waypoint, the
+    end of an avoider's stop) it plans one trajectory through every waypoint up to the next one
+    where it must be at rest (held, or the last), through the avoider's detour corners on each
+    leg, and flies it segment by segment, passing the waypoints on the way without stopping (each
+    counts as reached when the set-point passes it).  Should the planner find none, that
+    stretch is flown stop by stop.  Each waypoint has its own ``holds`` entry and heading
+    (``headings``, rad; None: keep the heading); along a straight leg the heading turns with the
+    distance covered, along a trajectory with its yaw polynomial.
     """
 
     simulation: Simulation
@@ -271,13 +307,21 @@ class WaypointFollower:
     tick: int
     avoider: Avoider | None = None
     yaw: float = 0.0
+    planner: TrajectoryPlanner | None = None
+    holds: list[float] | None = None  # per route point (the first unused): default guidance.hold
+    headings: list[float | None] | None = None  # per route point, rad: None keeps the heading
     reached: list[float] = field(default_factory=list)
     inserted: list[Point3] = field(default_factory=list)
     legs: list[tuple[Point3, Point3]] = field(default_factory=list)
     finished_at: float | None = None
     landed_at: float | None = None  # with guidance.land: when the vehicle touched down, s
     failure: str | None = None
+    # the planned time: the planned motion of every leg or trajectory started, and the holds, s
+    planned_time: float = 0.0
+    trajectories: list[Trajectory] = field(default_factory=list)  # as planned, in order
     _target_index: int = field(init=False, default=1)
+    _segments: list[Segment] = field(init=False, default_factory=list)  # still to fly
+    _segment: Segment | None = field(init=False, default=None)  # the one flown
     _queue: list[Point3] = field(init=False, default_factory=list)
     _leg: np.ndarray = field(init=False)
     _leg_end: Point3 = field(init=False)
@@ -292,9 +336,11 @@ class WaypointFollower:
     def __post_init__(self) -> None:
         if len(self.route) < 2:
             raise ValueError("a route needs a start and at least one waypoint")
+        self._leg = self.simulation.leg(self.route[0], self.route[0], speed=1.0,
+                                        acceleration=1.0, yaw=self.yaw)
         self._plan_to_target(self.route[0], 0.0)
-        if self._queue:
-            self._start_leg(self.route[0], self._queue.pop(0), 0.0)
+        if self._queue or self._segments:
+            self._start_next(self.route[0], 0.0)
         else:  # no way to the first waypoint: hover where the flight starts
             self._start_leg(self.route[0], self.route[0], 0.0)
 
@@ -303,26 +349,163 @@ class WaypointFollower:
         """The (real) waypoint being flown to."""
         return self.route[self._target_index]
 
-    def _plan_to_target(self, start: Point3, now: float) -> None:
-        points = [self.target] if self.avoider is None else self.avoider.plan(start, self.target,
-                                                                                now)
+    def _hold(self, index: int) -> float:
+        return self.guidance.hold if self.holds is None else self.holds[index]
+
+    def _heading(self, index: int) -> float | None:
+        return None if self.headings is None else self.headings[index]
+
+    def _points_to(self, start: Point3, index: int, now: float) -> list[Point3] | None:
+        """The points to fly through from ``start`` (at rest) to waypoint ``index``, ending with
+        it (the avoider's plan), or None (with :attr:`failure` set) if there is no way."""
+        target = self.route[index]
+        points = [target] if self.avoider is None else self.avoider.plan(start, target, now)
         if points is None:
-            self.failure = (f"no way to waypoint {self._target_index - 1} "
-                            f"{list(self.target)} from {[round(v, 3) for v in start]} that "
-                            "keeps the clearance")
-            self._queue = []
-            return
+            self.failure = (f"no way to waypoint {index - 1} {list(target)} from "
+                            f"{[round(v, 3) for v in start]} that keeps the clearance")
+        return points
+
+    def _plan_to_target(self, start: Point3, now: float, points: list[Point3] | None = None
+                        ) -> None:
+        """Plan from ``start`` (at rest) to the target: through ``points`` if given (an
+        avoider's), else the avoider's plan; with a planner on through the waypoints after it up
+        to the next one where the vehicle must be at rest."""
+        self._queue = []
+        self._segments = []
+        if points is None:
+            points = self._points_to(start, self._target_index, now)
+            if points is None:
+                return
         self.inserted.extend(points[:-1])
+        if self.planner is not None and self._plan_trajectory(start, points, now):
+            return
         self._queue = list(points)
 
-    def _start_leg(self, start: Point3, end: Point3, now: float) -> None:
-        self._leg = self.simulation.leg(start, end, speed=self.guidance.cruise_speed,
-                                        acceleration=self.guidance.acceleration, yaw=self.yaw)
-        self._leg_end = end
+    def _plan_trajectory(self, start: Point3, points: list[Point3], now: float) -> bool:
+        """Plan one smooth trajectory from ``start`` through ``points`` (to the target) and on
+        through the waypoints up to the next rest; False if the planner found none (nothing is
+        then changed but the avoider's inserted points of the later legs)."""
+        assert self.planner is not None
+        heading = self._yaw_now(now)
+        joints: list[tuple[Point3, float, int | None]] = [(start, heading, None)]
+        index = self._target_index
+        inserted = len(self.inserted)
+        while True:
+            wanted = self._heading(index)
+            if wanted is not None:
+                heading += wrap_angle(wanted - heading)  # the shorter way round
+            joints.extend((point, math.nan, None) for point in points[:-1])
+            joints.append((points[-1], heading, index))
+            if index == len(self.route) - 1 or self._hold(index) > 0.0:
+                break
+            index += 1
+            later = self._points_to(self.route[index - 1], index, now)
+            if later is None:  # no way on from that waypoint: the trajectory ends there
+                self.failure = None
+                break
+            self.inserted.extend(later[:-1])
+            points = later
+        rows = np.array([(*point, yaw) for point, yaw, _ in joints], dtype=np.float64)
+        trajectory = self.planner(rows)
+        if trajectory is None:
+            del self.inserted[inserted:]
+            return False
+        self.trajectories.append(trajectory)
+        self.planned_time += trajectory.duration
+        self._segments = self._segments_of(trajectory, joints)
+        return True
+
+    def _segments_of(self, trajectory: Trajectory,
+                     joints: list[tuple[Point3, float, int | None]]) -> list[Segment]:
+        """The segments of ``trajectory``, each with the route index of the waypoint it ends at
+        (the trajectory's joints are some of ``joints`` in order, every waypoint among them,
+        with points of its own between)."""
+        segments: list[Segment] = []
+        following = 1  # the next of joints to meet
+        count = len(trajectory.durations)
+        for i in range(count):
+            end = tuple(float(v) for v in trajectory.points[i + 1, :3])
+            waypoint = None
+            # the next of joints at this point: the planner may have thinned corners away
+            # (never a waypoint) and put points of its own between them
+            ahead = following
+            while ahead < len(joints) and joints[ahead][0] != end:
+                ahead += 1
+            while ahead < len(joints) and joints[ahead][0] == end:
+                waypoint = joints[ahead][2] if joints[ahead][2] is not None else waypoint
+                ahead += 1
+                following = ahead
+            start_time = float(trajectory.starts[i])
+            duration = float(trajectory.durations[i])
+            pieces = max(2, math.ceil(duration / CHORD_TIME))
+            times = start_time + duration * np.arange(pieces + 1) / pieces
+            sampled = trajectory.evaluate(times)[:, :3]
+            chords = tuple(((float(a[0]), float(a[1]), float(a[2])),
+                            (float(b[0]), float(b[1]), float(b[2])))
+                           for a, b in itertools.pairwise(sampled))
+            leg = self.simulation.segment(trajectory.coefficients[i], duration)
+            segments.append(Segment(leg, (end[0], end[1], end[2]), waypoint, i < count - 1,
+                                    chords))
+        return segments
+
+    def _yaw_now(self, now: float) -> float:
+        """The heading of the set-point now, rad."""
+        values = np.zeros(SETPOINT_SIZE)
+        T.leg_setpoint(self._leg, now - self._leg_started, values)
+        return float(values[3])
+
+    def _start_next(self, start: Point3, now: float) -> None:
+        """Start flying what was planned next: a segment of the trajectory, or a straight leg
+        from ``start`` to the next point."""
+        if self._segments:
+            self._start_segment(self._segments.pop(0), now)
+            return
+        self._start_leg(start, self._queue.pop(0), now)
+
+    def _start_segment(self, segment: Segment, now: float) -> None:
+        self._segment = segment
+        self._leg = segment.leg
+        self._leg_end = segment.end
         self._leg_started = now
         self._arrival = now + self.simulation.leg_duration(self._leg)
         self._hold_until = None
+        self.legs.extend(segment.chords)
+
+    def _start_leg(self, start: Point3, end: Point3, now: float) -> None:
+        yaw = self._yaw_now(now)
+        wanted = self._heading(self._target_index) if not self._queue else None
+        turn = 0.0 if wanted is None else wrap_angle(wanted - yaw)
+        self._leg = self.simulation.leg(start, end, speed=self.guidance.cruise_speed,
+                                        acceleration=self.guidance.acceleration, yaw=yaw,
+                                        yaw_change=turn)
+        self._segment = None
+        self._leg_end = end
+        self._leg_started = now
+        self._arrival = now + self.simulation.leg_duration(self._leg)
+        self.planned_time += self._arrival - now
+        self._hold_until = None
         self.legs.append((start, end))
+
+    def _pass(self, now: float) -> None:
+        """The set-point has reached the end of a segment the trajectory flies on through: count
+        the waypoint there as reached, and fly the next segment."""
+        assert self._segment is not None
+        waypoint = self._segment.waypoint
+        if waypoint is not None:
+            self.reached.append(now)
+            if self.avoider is not None:
+                self.avoider.reached(waypoint)
+            self._target_index = waypoint + 1
+        self._start_segment(self._segments.pop(0), now)
+
+    def _watched(self, now: float) -> Point3:
+        """The point the avoider looks toward: the leg's end, or along a trajectory's segment
+        where its set-point is now (the vehicle's way back to the curve that was planned to keep
+        the clearance; the compiled guidance computes the same point)."""
+        if self._segment is None:
+            return self._leg_end
+        x, y, z = T.segment_position(self._leg, now - self._leg_started)
+        return (x, y, -z)
 
     def _hover(self, now: float) -> Decision:
         return Decision(self._leg, now - self._leg_started, self.tick)
@@ -337,7 +520,9 @@ class WaypointFollower:
         slow_down = math.pi * speed * speed / (4.0 * self.guidance.acceleration)
         below = speed * LANDING_OVERRUN + slow_down
         self._leg = self.simulation.leg(self._leg_end, (x, y, -below), speed=speed,
-                                        acceleration=self.guidance.acceleration, yaw=self.yaw)
+                                        acceleration=self.guidance.acceleration,
+                                        yaw=self._yaw_now(now))
+        self._segment = None
         self._leg_end = (x, y, -below)
         self._leg_started = now
         self._arrival = now + self.simulation.leg_duration(self._leg)
@@ -382,10 +567,17 @@ class WaypointFollower:
         watching = not arrived or (
             self.avoider is not None and self.avoider.watches_until_reached
             and _distance(position, self._leg_end) > self.guidance.acceptance_radius)
+        if (self._segment is not None and self._segment.passing and arrived
+                and self._stopping is None):  # on into the trajectory's next segment
+            self._pass(now)
+            arrived = False
+            watching = True
         if self.avoider is not None and self._stopping is None and watching:
-            points = self.avoider.monitor(now, position, previous, self._leg_end, self.target)
+            points = self.avoider.monitor(now, position, previous, self._watched(now),
+                                          self.target)
             if points is not None:
                 self._stopping = points
+                self._segment = None
                 self._leg = self.simulation.stop(self._leg, now - self._leg_started,
                                                  self.guidance.acceleration)
                 stop_point = self.simulation.leg_reference(self._leg, math.inf)
@@ -410,21 +602,22 @@ class WaypointFollower:
                     if self.failure is not None:
                         self._failed_at = now
                         return self._hover(now)
-                    self._start_leg(position, self._queue.pop(0), now)
+                    self._start_next(position, now)
                 else:
-                    self.inserted.extend(points[:-1])
-                    self._queue = list(points)
-                    self._start_leg(self._leg_end, self._queue.pop(0), now)
+                    self._plan_to_target(self._leg_end, now, points)
+                    self._start_next(self._leg_end, now)
             elif _distance(position, self._leg_end) <= self.guidance.acceptance_radius:
                 if self._hold_until is None:
-                    self._hold_until = now + (self.guidance.hold if not self._queue else 0.0)
+                    hold = self._hold(self._target_index) if not self._queue else 0.0
+                    self._hold_until = now + hold
+                    self.planned_time += hold
                     if not self._queue:
                         self.reached.append(now)
                         if self.avoider is not None:
                             self.avoider.reached(self._target_index)
                 if now >= self._hold_until - 0.5 * dt:
                     if self._queue:
-                        self._start_leg(self._leg_end, self._queue.pop(0), now)
+                        self._start_next(self._leg_end, now)
                     elif self._target_index == len(self.route) - 1:
                         if self.guidance.land:
                             self._start_descent(now)
@@ -438,7 +631,7 @@ class WaypointFollower:
                         if self.failure is not None:
                             self._failed_at = now
                             return self._hover(now)
-                        self._start_leg(self._leg_end, self._queue.pop(0), now)
+                        self._start_next(self._leg_end, now)
             if now >= self._arrival - 0.5 * dt or self.avoider is not None:
                 return self._hover(now)
         if self.avoider is not None:
@@ -467,6 +660,9 @@ class WaypointFollower:
         guide[K.GUIDE_LEG_END : K.GUIDE_LEG_END + 3] = self._leg_end
         guide[K.GUIDE_ACCEPTANCE] = self.guidance.acceptance_radius
         guide[K.GUIDE_TICK] = self.tick
+        segment = self._segment
+        guide[K.GUIDE_PASSING] = 1.0 if segment is not None and segment.passing else 0.0
+        guide[K.GUIDE_ALONG] = 0.0 if segment is None else 1.0
         if self._previous is None:
             guide[K.GUIDE_HAS_PREVIOUS] = 0.0
         else:
