@@ -80,7 +80,7 @@ def main() -> None:
         row = compare(scenario)
         stop, smooth = row["stop"], row["smooth"]
         print(f"| {row['case']} | {stop['flight_time_s']:.2f} | {smooth['flight_time_s']:.2f} "
-              f"({smooth['planned_time_s']:.2f}) | {1.0 - row['ratio']:.0%} | "
+              f"({smooth['planned_time_s']:.2f}) | {1.0 - row['ratio']:.1%} | "
               f"{row['flown_clearance']:.3f} | {row['planned_clearance']:.3f} | "
               f"{smooth['max_tilt_deg']:.1f}° ({row['tilt_limit_deg']:.1f}°, "
               f"{row['controller_tilt_deg']:.1f}°) | {smooth['status']} |")

@@ -98,6 +98,32 @@ def test_planned_trajectories_keep_their_limits_and_tick_aligned_segments() -> N
         np.linalg.norm(acceleration, axis=1).max() > 0.9
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), count=st.integers(3, 7))
+def test_refined_times_are_never_longer_and_keep_the_limits_and_the_corridor(
+        seed: int, count: int) -> None:
+    rng = np.random.default_rng(seed)
+    points = np.zeros((count, 4))
+    points[:, :2] = np.cumsum(rng.uniform(-8.0, 8.0, (count, 2)), axis=0)
+    points[:, 2] = 5.0
+    points[1:-1, 3] = np.nan
+    options: dict[str, Any] = dict(speed=2.0, acceleration=1.0, max_tilt=math.radians(15),
+                                   gravity=9.81, quantum=0.02, corridor=1.0)
+    heuristic = ms.plan(points, refine=False, **options)
+    refined = ms.plan(points, **options)
+    assert heuristic is not None and refined is not None
+    assert refined.duration <= heuristic.duration + 1e-9
+    t = np.linspace(0.0, refined.duration, 40_001)
+    velocity = refined.evaluate(t, 1)[:, :3]
+    acceleration = refined.evaluate(t, 2)[:, :3]
+    assert np.linalg.norm(velocity, axis=1).max() <= 2.0 * (1 + 1e-6)
+    assert np.linalg.norm(acceleration, axis=1).max() <= 1.0 * (1 + 1e-6)
+    assert np.arctan2(np.hypot(acceleration[:, 0], acceleration[:, 1]),
+                      9.81 + acceleration[:, 2]).max() <= math.radians(15) * (1 + 1e-6)
+    samples = ms._segment_samples(refined.coefficients, refined.durations, 256)
+    assert ms._chord_distances(refined.points, samples).max() <= 1.0
+
+
 def test_points_are_inserted_until_the_clearance_test_and_the_corridor_pass() -> None:
     # Left alone the curve swings 1.3 m to the south of the first leg before the corner.
     points = np.array([[0, 0, 10, 0], [10, 0, 10, np.nan], [14, 9, 10, 0]], dtype=float)
@@ -106,7 +132,9 @@ def test_points_are_inserted_until_the_clearance_test_and_the_corridor_pass() ->
         return np.asarray(samples[:, 1] >= -0.5)
 
     def chord_distance(trajectory: ms.Trajectory) -> float:
-        samples = ms._segment_samples(trajectory.coefficients, trajectory.durations, 0.01)
+        durations = trajectory.durations
+        samples = ms._segment_samples(trajectory.coefficients, durations,
+                                      ms._check_intervals(durations, 0.01))
         return float(ms._chord_distances(trajectory.points, samples).max())
 
     def planned(**options: Any) -> ms.Trajectory | None:

@@ -481,8 +481,9 @@ class _Run:
 
 # How much farther than the clearance a trajectory's detour is planned, as a share of it
 TRAJECTORY_MARGIN = 0.1
-# How far a trajectory may stray from the straight chords between its points, m
-TRAJECTORY_CORRIDOR = 1.0
+# How far a trajectory may stray from the straight chords between its points, as a share of
+# guidance.max_cross_track (the rest is left for the vehicle's own error about the curve)
+TRAJECTORY_CORRIDOR = 0.75
 
 
 def planning_map(plan: Scenario, hurdle_map: HurdleMap) -> HurdleMap:
@@ -524,6 +525,7 @@ def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
     max_tilt = plan.trajectory_max_tilt()
     gravity = float(plan.environment.gravity)
     quantum = tick * plan.simulation.dt
+    corridor = TRAJECTORY_CORRIDOR * float(guidance.max_cross_track)
 
     def planner(points: np.ndarray) -> Trajectory | None:
         if np.all(np.abs(points[1:, :3] - points[0, :3]) <= 1e-9):
@@ -533,15 +535,21 @@ def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
             thin = minimum_snap.thinned(points, thinning)
             if len(thin) < len(points):
                 routes.append(thin)
-        trajectory = None
-        for route in routes:  # the quicker of the two (the allocation is no global optimum)
-            found = minimum_snap.plan(route, speed=speed, acceleration=acceleration,
-                                      max_tilt=max_tilt, gravity=gravity, quantum=quantum,
-                                      clear=clear, corridor=TRAJECTORY_CORRIDOR)
-            if found is not None and (trajectory is None
-                                      or found.duration < trajectory.duration):
-                trajectory = found
-        return trajectory
+        def planned(route: np.ndarray, refine: bool) -> Trajectory | None:
+            return minimum_snap.plan(route, speed=speed, acceleration=acceleration,
+                                     max_tilt=max_tilt, gravity=gravity, quantum=quantum,
+                                     clear=clear, corridor=corridor, refine=refine)
+
+        if len(routes) == 1:
+            return planned(points, refine=True)
+        # The quicker of the two (the allocation is no global optimum), as first planned;
+        # only that one is then refined (the optimiser takes most of the planning time).
+        quicker: tuple[float, np.ndarray] | None = None
+        for route in routes:
+            found = planned(route, refine=False)
+            if found is not None and (quicker is None or found.duration < quicker[0]):
+                quicker = (found.duration, route)
+        return None if quicker is None else planned(quicker[1], refine=True)
 
     return planner
 

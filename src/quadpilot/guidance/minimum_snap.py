@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import scipy.optimize
 import scipy.sparse
 import scipy.sparse.linalg
 import shapely
@@ -57,6 +58,11 @@ ITERATION_SAMPLES = 24  # samples per segment (intervals) while reshaping
 CHECK_SAMPLES = 64  # samples per segment (intervals) for the final check, at least for clearance
 POLISH_STEPS = 8  # Newton steps refining each sampled peak in the final check
 SMALLEST_RATIO = 1e-3  # limit ratios are taken as at least this when reshaping
+REFINE_ITERATIONS = 100  # SLSQP iterations at most when refining the reshaped times
+REFINE_RANGE = 3.0  # ... each time kept within e**±this of the reshaped one
+UNIFORM_ROUNDS = 8  # roundings of the refined times, each scaled by the worst exact factor
+CORRIDOR_SHARE = 0.9  # ... and the refined curve kept within this share of the corridor (rounding
+#                       the times to whole quanta moves it a little)
 SAME_POINT = 1e-9  # m and rad: consecutive points this close are one point
 
 
@@ -557,10 +563,9 @@ def _check_intervals(durations: FloatArray, quantum: float) -> int:
     return min(max(CHECK_SAMPLES, math.ceil(2.0 * float(durations.max()) / quantum)), 4096)
 
 
-def _allocate(system: _System, shape: FloatArray, limits: _Limits,
-              quantum: float) -> tuple[FloatArray, FloatArray] | None:
-    """Segment times, whole multiples of quantum, as short as the limits allow (from the given
-    proportions), and the coefficients they give; None if the limits could not be met.
+def _reshaped(system: _System, shape: FloatArray, limits: _Limits) -> FloatArray:
+    """Segment times as short as the limits allow on the iteration samples, from the given
+    proportions (a heuristic).
 
     The minimum-snap shape (in τ) depends only on the times' proportions, so for given
     proportions the shortest times that meet the limits (on the samples) are one uniform
@@ -591,8 +596,13 @@ def _allocate(system: _System, shape: FloatArray, limits: _Limits,
                 break
         else:
             exponent *= 0.5
+    return times
 
-    # Whole quanta, then lengthened where the exact peaks still break a limit.
+
+def _lengthened(system: _System, times: FloatArray, limits: _Limits,
+                quantum: float) -> tuple[FloatArray, FloatArray] | None:
+    """``times`` in whole quanta, each segment lengthened where its exact peaks still break a
+    limit, and the coefficients they give; None if that does not settle."""
     multiples = np.maximum(np.ceil(times / quantum - 1e-9), 1.0)
     for attempt in range(LENGTHEN_ROUNDS):
         times = multiples * quantum
@@ -613,12 +623,69 @@ def _allocate(system: _System, shape: FloatArray, limits: _Limits,
     return None
 
 
+def _scaled_whole(system: _System, times: FloatArray, limits: _Limits,
+                  quantum: float) -> tuple[FloatArray, FloatArray] | None:
+    """``times`` in whole quanta, scaled as a whole where the exact peaks still break a limit
+    (which keeps the curve, as lengthening single segments does not), and the coefficients they
+    give; None if that does not settle."""
+    for _ in range(UNIFORM_ROUNDS):
+        rounded = np.maximum(np.ceil(times / quantum - 1e-9), 1.0) * quantum
+        coefficients = system.solve(rounded)
+        worst = float(_exact_factors(coefficients, rounded, limits, CHECK_SAMPLES).max())
+        if worst <= 1.0:
+            return rounded, coefficients
+        times = times * max(worst, 1.0 + 1e-3)
+    return None
+
+
+def _refined(system: _System, times: FloatArray, limits: _Limits,
+             corridor: tuple[FloatArray, float] | None) -> FloatArray:
+    """Times no longer in all than ``times`` (which meet the limits on the iteration samples)
+    that meet them too: the least total time with every segment's scale factor at most 1, by
+    SLSQP (scipy) over the logarithms of the times, from these, with finite-difference
+    gradients of the factors.  The factors are maxima over samples, so only piecewise smooth:
+    the result is scaled to meet the limits exactly and kept only if it is shorter.  With a
+    ``corridor`` (the route and its width), every segment's iteration samples are kept within
+    it too (the scaling does not change the curve)."""
+    start = np.log(times)
+
+    def margins(log_times: FloatArray) -> FloatArray:
+        durations = np.exp(log_times)
+        try:
+            coefficients = system.solve(durations)
+        except ArithmeticError:  # a trial too lopsided to solve breaks every limit
+            return np.full(times.size * (1 if corridor is None else 2), -1.0)
+        margin = 1.0 - _sampled_factors(coefficients, durations, limits)
+        if corridor is not None:
+            route, width = corridor
+            samples = _segment_samples(coefficients, durations, ITERATION_SAMPLES)
+            away = _chord_distances(route, samples).max(axis=1)
+            margin = np.concatenate([margin, 1.0 - away / (CORRIDOR_SHARE * width)])
+        return np.where(np.isfinite(margin), margin, -1.0)
+
+    with np.errstate(all="ignore"):
+        result = scipy.optimize.minimize(
+            lambda log_times: float(np.exp(log_times).sum()), start,
+            jac=lambda log_times: np.exp(log_times), method="SLSQP",
+            bounds=list(zip(start - REFINE_RANGE, start + REFINE_RANGE, strict=True)),
+            constraints=[{"type": "ineq", "fun": margins}],
+            options={"maxiter": REFINE_ITERATIONS, "ftol": 1e-6})
+        candidate = np.exp(np.asarray(result.x, dtype=np.float64))
+        try:
+            worst = float(_sampled_factors(system.solve(candidate), candidate, limits).max())
+        except ArithmeticError:
+            return times
+    if not math.isfinite(worst) or worst <= 0.0 or worst * candidate.sum() >= times.sum():
+        return times
+    return np.asarray(candidate * worst, dtype=np.float64)
+
+
 def _segment_samples(coefficients: FloatArray, durations: FloatArray,
-                     quantum: float) -> FloatArray:
-    """(M, n, 4): every segment's values at n evenly spaced times from its start to its end (at
-    most quantum/2 apart, CHECK_SAMPLES intervals at least)."""
+                     intervals: int) -> FloatArray:
+    """(M, intervals + 1, 4): every segment's values at evenly spaced times from its start to
+    its end."""
     segments = len(durations)
-    tau = np.linspace(0.0, 1.0, _check_intervals(durations, quantum) + 1)
+    tau = np.linspace(0.0, 1.0, intervals + 1)
     segment = np.repeat(np.arange(segments), tau.size)
     samples = _evaluate_segments(coefficients, durations, segment, np.tile(tau, segments), 0)
     return samples.reshape(segments, tau.size, AXIS_COUNT)
@@ -639,7 +706,7 @@ def _failing(route: FloatArray, coefficients: FloatArray, durations: FloatArray,
              quantum: float, clear: ClearanceTest | None, corridor: float | None) -> BoolArray:
     """(M,) per segment, whether some of its samples fail the clearance test or are farther
     than ``corridor`` from the segment's chord."""
-    samples = _segment_samples(coefficients, durations, quantum)
+    samples = _segment_samples(coefficients, durations, _check_intervals(durations, quantum))
     failing = np.zeros(len(durations), dtype=bool)
     if corridor is not None:
         failing |= (_chord_distances(route, samples) > corridor).any(axis=1)
@@ -699,7 +766,7 @@ def thinned(points: npt.ArrayLike, tolerance: float) -> FloatArray:
 def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: float,
          gravity: float, quantum: float, clear: ClearanceTest | None = None,
          max_inserted: int = 64, yaw_rate: float = 1.0,
-         corridor: float | None = None) -> Trajectory | None:
+         corridor: float | None = None, refine: bool = True) -> Trajectory | None:
     """The minimum-snap trajectory through points (N+1, 4) (x, y, altitude, yaw; yaw NaN =
     free, as in solve), starting and ending at rest, whose segment times are whole multiples of
     quantum (s) and are as short as the limits allow:
@@ -721,8 +788,11 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     the trajectory solved again (Richter et al.: the caller guarantees that the straight
     polyline through the given points keeps the clearance).  With a ``corridor`` (m) a segment
     that strays farther than that from its straight chord is split the same way, which keeps
-    the curve from swinging wide of a sharp corner.  None if that would take more than
-    max_inserted points in all, or if the limits cannot be met.  ValueError on bad input."""
+    the curve from swinging wide of a sharp corner.  The times of the route that passes are
+    then shortened by an optimiser (SLSQP, unless not ``refine``: quicker to plan, and longer to
+    fly) where the trajectory still passes.  None if that
+    would take more than max_inserted points in all, or if the limits cannot be met.
+    ValueError on bad input."""
     route = _checked_route(points)
     limits = _Limits(
         speed=_positive("speed", speed),
@@ -748,7 +818,7 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     inserted = 0
     while True:
         system = _System(route)
-        allocated = _allocate(system, shape, limits, quantum)
+        allocated = _lengthened(system, _reshaped(system, shape, limits), limits, quantum)
         if allocated is None:
             return None
         durations, coefficients = allocated
@@ -759,6 +829,18 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
         if inserted > max_inserted:
             return None
         route, shape = _with_midpoints(route, durations, failing)
+
+    if refine:
+        # The reshaping is a heuristic: the times it found, shortened by an optimiser and
+        # rounded either way, are kept where the trajectory they give still passes the tests.
+        refined = _refined(system, durations, limits,
+                           None if corridor is None else (route, corridor))
+        for candidate in (_scaled_whole(system, refined, limits, quantum),
+                          _lengthened(system, refined, limits, quantum)):
+            if (candidate is not None and candidate[0].sum() < durations.sum() - 0.5 * quantum
+                    and not _failing(route, candidate[1], candidate[0], quantum, clear,
+                                     corridor).any()):
+                durations, coefficients = candidate
 
     solved = route.copy()
     solved[:-1, YAW] = coefficients[:, YAW, 0]
