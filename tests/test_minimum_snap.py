@@ -124,6 +124,25 @@ def test_refined_times_are_never_longer_and_keep_the_limits_and_the_corridor(
     assert ms._chord_distances(refined.points, samples).max() <= 1.0
 
 
+def test_long_chords_are_split_into_equal_parts_and_every_given_point_is_still_passed() -> None:
+    points = np.array([[0, 0, 0, 0], [0, 0, 10, np.nan], [9, 0, 10, np.nan], [9, 2, 10, 1.0]])
+    options: dict[str, Any] = dict(speed=2.0, acceleration=1.0, max_tilt=0.3, gravity=9.81,
+                                   quantum=0.02)
+    whole = ms.plan(points, **options)
+    split = ms.plan(points, longest=4.0, **options)
+    assert whole is not None and split is not None
+    assert len(whole.points) == 4
+    # 10 m in three, 9 m in three, 2 m kept whole
+    assert len(split.points) == 1 + 3 + 3 + 1
+    chords = np.linalg.norm(np.diff(split.points[:, :3], axis=0), axis=1)
+    assert np.allclose(chords, [10 / 3] * 3 + [3.0] * 3 + [2.0])
+    starts = split.starts
+    for point, index in zip(points, (0, 3, 6, 7), strict=True):
+        at = split.duration if index == 7 else starts[index]
+        assert np.allclose(split.evaluate(at)[0, :3], point[:3], atol=1e-9)
+    assert split.evaluate(split.duration)[0, 3] == pytest.approx(1.0)
+
+
 def test_points_are_inserted_until_the_clearance_test_and_the_corridor_pass() -> None:
     # Left alone the curve swings 1.3 m to the south of the first leg before the corner.
     points = np.array([[0, 0, 10, 0], [10, 0, 10, np.nan], [14, 9, 10, 0]], dtype=float)

@@ -512,7 +512,8 @@ def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
     of a trajectory keeps the clearance from the hurdles.  Where the avoider planned on the
     wider map (:func:`planning_map`) the detour's corners are thinned first, within half that
     margin (an arc of a grown outline is many close corners, each a joint to pass), and the
-    quicker trajectory of the two is kept."""
+    quicker trajectory of the two is kept.  No segment is planned longer than
+    cruise_speed² / acceleration, the way to speed up to the cruise speed and slow down again."""
     if plan.guidance.trajectory != "minimum_snap":
         return None
     guidance = plan.guidance
@@ -538,7 +539,8 @@ def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
         def planned(route: np.ndarray, refine: bool) -> Trajectory | None:
             return minimum_snap.plan(route, speed=speed, acceleration=acceleration,
                                      max_tilt=max_tilt, gravity=gravity, quantum=quantum,
-                                     clear=clear, corridor=corridor, refine=refine)
+                                     clear=clear, corridor=corridor, refine=refine,
+                                     longest=speed**2 / acceleration)
 
         if len(routes) == 1:
             return planned(points, refine=True)

@@ -739,6 +739,20 @@ def _with_midpoints(route: FloatArray, durations: FloatArray,
     return np.array(points), np.array(times)
 
 
+def _split_long(route: FloatArray, longest: float) -> FloatArray:
+    """The route with every chord longer than ``longest`` (m) split into equal parts by points
+    on it (yaw free)."""
+    points = [route[0]]
+    for start, end in itertools.pairwise(route):
+        parts = math.ceil(float(np.linalg.norm(end[:YAW] - start[:YAW])) / longest - 1e-9)
+        for part in range(1, parts):
+            point = start + (end - start) * (part / parts)
+            point[YAW] = np.nan
+            points.append(point)
+        points.append(end)
+    return np.array(points)
+
+
 def thinned(points: npt.ArrayLike, tolerance: float) -> FloatArray:
     """``points`` (N+1, 4) without the free-yaw points (NaN yaw: a detour's corners) that the
     line through the others passes within ``tolerance`` (m, horizontally) of: each run of them
@@ -766,7 +780,8 @@ def thinned(points: npt.ArrayLike, tolerance: float) -> FloatArray:
 def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: float,
          gravity: float, quantum: float, clear: ClearanceTest | None = None,
          max_inserted: int = 64, yaw_rate: float = 1.0,
-         corridor: float | None = None, refine: bool = True) -> Trajectory | None:
+         corridor: float | None = None, refine: bool = True,
+         longest: float | None = None) -> Trajectory | None:
     """The minimum-snap trajectory through points (N+1, 4) (x, y, altitude, yaw; yaw NaN =
     free, as in solve), starting and ending at rest, whose segment times are whole multiples of
     quantum (s) and are as short as the limits allow:
@@ -790,7 +805,10 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     that strays farther than that from its straight chord is split the same way, which keeps
     the curve from swinging wide of a sharp corner.  The times of the route that passes are
     then shortened by an optimiser (SLSQP, unless not ``refine``: quicker to plan, and longer to
-    fly) where the trajectory still passes.  None if that
+    fly) where the trajectory still passes.  With ``longest`` (m), every chord longer than that
+    is first split into equal parts (points with yaw free, not counted as inserted): a segment
+    that must speed up, cruise and slow down is a poor fit for one polynomial, and the split
+    gives the times more to shape.  None if that
     would take more than max_inserted points in all, or if the limits cannot be met.
     ValueError on bad input."""
     route = _checked_route(points)
@@ -813,6 +831,8 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     if route.shape[0] < 2:
         raise ValueError("points must hold two different points at least (these are all at "
                          "one place with one yaw)")
+    if longest is not None:
+        route = _split_long(route, _positive("longest", longest))
 
     shape = _initial_durations(route, limits)
     inserted = 0
