@@ -86,9 +86,10 @@ def test_every_case_keeps_the_dynamic_limits(
 
 def test_every_case_is_faster_than_stopping_at_every_corner(
         case: tuple[Scenario, qp.Mission, qp.Mission]) -> None:
-    # (the target, 30 % shorter, is met on 8 of the 12: benchmarks/trajectory_suite.py)
+    # (the target, 30 % shorter, is met on 10 of the 12, and paper-hurdle is 20 %
+    # shorter: benchmarks/trajectory_suite.py)
     _, stopped, flown = case
-    assert flown.summary()["flight_time_s"] < 0.9 * stopped.summary()["flight_time_s"]
+    assert flown.summary()["flight_time_s"] < 0.85 * stopped.summary()["flight_time_s"]
 
 
 def test_the_flown_time_is_the_planned_time_give_or_take_the_acceptance(
