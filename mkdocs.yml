@@ -25,6 +25,7 @@ nav:
   - File formats: formats.md
   - Sweeps and batches: sweeps.md
   - Sweeps on a Dask cluster: cluster.md
+  - Reinforcement learning: envs.md
   - Testing and speed: testing.md
 
 # Links between pages, and the anchors they point at, are checked: a renamed heading that code

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
@@ -28,3 +30,13 @@ def test_sweep_benchmark_runs() -> None:
     assert result.returncode == 0, result.stderr
     assert "kernel-bound rate" in result.stdout and "% of the kernel-bound rate" in result.stdout
     assert "from the command line" in result.stdout
+
+
+def test_env_benchmark_runs_and_reports_both_rates() -> None:
+    pytest.importorskip("gymnasium")
+    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_envs.py"), "--seconds",
+                             "0.2", "--envs", "64"],
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "single env (gymnasium.make)" in result.stdout
+    assert "vector env, N = 64" in result.stdout

@@ -1,0 +1,176 @@
+"""The Gymnasium environments (quadpilot.envs): the API's contract, the physics they fly, and
+a vector environment equal to single ones."""
+
+from __future__ import annotations
+
+import math
+import runpy
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import quadpilot.envs  # noqa: E402
+from quadpilot.envs import HoverEnv, HoverVectorEnv  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.mark.parametrize("attitude", ["rotation", "quaternion"])
+def test_hover_passes_gymnasiums_env_checker(attitude: str) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make("quadpilot/Hover-v0", attitude=attitude)
+    with warnings.catch_warnings():
+        # the observation's bounds are infinite on purpose (a state the vehicle can reach)
+        warnings.filterwarnings("ignore", message=".*Box observation space m.*infinity")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == ((22,) if attitude == "rotation" else (17,))
+
+
+def test_the_observation_is_the_vehicles_state_in_the_documented_layout() -> None:
+    env = HoverEnv(target=(1.0, 2.0, 10.0), start_spread=0.0, start_yaw=0.0)
+    observation, _ = env.reset(seed=0)  # at the target, level, at rest
+    assert np.allclose(observation[0:6], 0.0)
+    assert np.allclose(observation[6:15].reshape(3, 3), np.diag([1.0, 1.0, -1.0]))
+    assert np.allclose(observation[15:], 0.0)
+    # rotors at the hover speed of the start: the action 0 holds it
+    for _ in range(50):
+        observation, *_ = env.step(np.zeros(4))
+    assert abs(observation[2]) < 0.01 and np.linalg.norm(observation[3:6]) < 0.02
+    # all four slower: it sinks below the target (error up, velocity down), the action shown
+    for _ in range(30):
+        observation, *_ = env.step(np.full(4, -0.2))
+    assert observation[2] > 0.05 and observation[5] < -0.1
+    assert np.allclose(observation[18:22], -0.2)
+    # the front rotor faster and the back slower: nose up, pitching about +y body
+    env.reset(seed=0)
+    observation, *_ = env.step(np.array([0.3, 0.0, -0.3, 0.0]))
+    assert observation[16] > 0.0 and abs(observation[15]) < 1e-3 * observation[16]
+
+
+def test_falling_with_the_rotors_slowed_is_free_fall_until_the_ground_terminates_it() -> None:
+    env = HoverEnv(start_spread=0.0, vehicle="luukkonen2011", target=(0.0, 0.0, 2.0))
+    env.reset(seed=0)
+    # the rotors at their least (0 rad/s for this vehicle) after their lag: close to free fall
+    steps = 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, _ = env.step(-np.ones(4))
+        steps += 1
+    assert terminated and not truncated and reward == 0.0
+    # from 2 m with nothing but the motors' lag holding it up: at least the free-fall time
+    assert steps * env.control_period >= math.sqrt(2 * 2.0 / 9.80665) - 0.011
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(4))
+
+
+def test_an_unbalanced_action_flips_the_vehicle_and_the_tilt_limit_terminates() -> None:
+    env = HoverEnv(start_spread=0.0, max_tilt=0.5)
+    env.reset(seed=0)
+    steps = 0
+    terminated = False
+    while not terminated and steps < 200:
+        observation, _, terminated, _, _ = env.step(np.array([0.0, 1.0, 0.0, -1.0]))
+        steps += 1
+    assert terminated and steps < 100
+    tilt = math.acos(-observation[14])  # the body's z axis against the vertical
+    assert tilt > 0.5
+
+
+def test_an_episode_is_truncated_at_its_time_limit() -> None:
+    env = HoverEnv(episode_time=0.5, start_spread=0.0)
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(4))[3] for _ in range(50)]
+    assert ends == [False] * 49 + [True]
+
+
+def test_the_same_seed_gives_the_same_episode() -> None:
+    def episode(seed: int) -> np.ndarray:
+        env = HoverEnv()
+        observations = [env.reset(seed=seed)[0]]
+        actions = np.random.default_rng(1).uniform(-0.1, 0.1, (100, 4))
+        observations += [env.step(action)[0] for action in actions]
+        return np.array(observations)
+
+    assert np.array_equal(episode(3), episode(3))
+    assert not np.array_equal(episode(3), episode(4))
+
+
+def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions() -> None:
+    count, steps = 6, 120
+    options: dict[str, Any] = dict(episode_time=0.4, max_tilt=0.6)
+    vector = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=count,
+                                vectorization_mode="vector_entry_point", **options)
+    assert isinstance(vector.unwrapped, HoverVectorEnv)
+    actions = np.random.default_rng(7).uniform(-0.6, 0.6, (steps, count, 4))
+    observations, _ = vector.reset(seed=10)
+    got: list[tuple[Any, ...]] = [(observations, None, None, None)]
+    for batch in actions:
+        observation, reward, terminated, truncated, _ = vector.step(batch)
+        got.append((observation, reward, terminated, truncated))
+
+    ended = 0
+    for i in range(count):
+        env = HoverEnv(**options)
+        observation, _ = env.reset(seed=10 + i)
+        assert np.array_equal(got[0][0][i], observation)
+        done = False
+        for k, batch in enumerate(actions, start=1):
+            vector_observation, vector_reward, vector_terminated, vector_truncated = (
+                part[i] for part in got[k])
+            if done:  # the vector env resets on the step after the end, ignoring the action
+                observation, _ = env.reset()
+                assert vector_reward == 0.0 and not vector_terminated and not vector_truncated
+                done = False
+            else:
+                observation, reward, terminated, truncated, _ = env.step(batch[i])
+                assert (vector_reward, vector_terminated, vector_truncated) == (
+                    reward, terminated, truncated)
+                done = terminated or truncated
+                ended += done
+            assert np.array_equal(vector_observation, observation)
+    assert ended >= count  # every env ended at least one episode (truncated at 0.4 s at least)
+
+
+def test_the_scripted_pd_example_solves_hover() -> None:
+    example = runpy.run_path(str(EXAMPLES / "hover_pd.py"))
+    for seed in range(3):
+        total, distance, terminated = example["fly"](seed)
+        assert not terminated
+        assert distance < 0.05  # m, after 10 s from up to 1.7 m away
+        assert total > 0.8 * 1000  # most of the alive reward of 1000 steps
+
+
+def test_make_vecs_episode_limit_truncates_like_a_time_limit() -> None:
+    envs = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=2, max_episode_steps=5,
+                              vectorization_mode="vector_entry_point", start_spread=0.0)
+    envs.reset(seed=0)
+    truncations = [bool(envs.step(np.zeros((2, 4)))[3].all()) for _ in range(5)]
+    assert truncations == [False] * 4 + [True]
+
+
+def test_bad_options_are_refused() -> None:
+    with pytest.raises(ValueError, match="action"):
+        HoverEnv(action="wings")
+    with pytest.raises(ValueError, match="reward has no term 'speed'"):
+        HoverEnv(reward={"speed": 1.0})
+    with pytest.raises(ValueError, match="whole number of physics steps"):
+        HoverEnv(control_rate=300.0)
+    with pytest.raises(ValueError, match="num_envs"):
+        HoverVectorEnv(num_envs=0)
+
+
+def test_importing_quadpilot_does_not_import_gymnasium() -> None:
+    code = "import sys, quadpilot; quadpilot.Vehicle; print('gymnasium' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == "False"
+    assert "quadpilot/Hover-v0" in gymnasium.registry
+    assert quadpilot.envs.HoverEnv is HoverEnv
