@@ -16,7 +16,9 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
+import quadpilot as qp  # noqa: E402
 import quadpilot.envs  # noqa: E402
+from quadpilot.core import params as P  # noqa: E402
 from quadpilot.envs import HoverEnv, HoverVectorEnv  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -105,7 +107,9 @@ def test_the_same_seed_gives_the_same_episode() -> None:
 
 def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions() -> None:
     count, steps = 6, 120
-    options: dict[str, Any] = dict(episode_time=0.4, max_tilt=0.6)
+    options: dict[str, Any] = dict(
+        episode_time=0.4, max_tilt=0.6, randomize={"mass": 0.2, "wind_speed": 3.0},
+        environment=qp.Environment(wind=qp.Wind(turbulence="moderate")))
     vector = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=count,
                                 vectorization_mode="vector_entry_point", **options)
     assert isinstance(vector.unwrapped, HoverVectorEnv)
@@ -148,6 +152,52 @@ def test_the_scripted_pd_example_solves_hover() -> None:
         assert total > 0.8 * 1000  # most of the alive reward of 1000 steps
 
 
+def test_each_episode_draws_its_vehicle_and_wind_from_the_seed() -> None:
+    env = HoverEnv(randomize={"mass": 0.2, "inertia": 0.1, "motor_time_constant": 0.5,
+                              "wind_speed": 4.0})
+    nominal = env.vehicle
+
+    def drawn(seed: int | None) -> np.ndarray:
+        env.reset(seed=seed)
+        return np.array(env._world.params[0], dtype=np.float64)
+
+    first, again, other = drawn(5), drawn(5), drawn(6)
+    assert np.array_equal(first, again) and not np.array_equal(first, other)
+    masses = np.array([drawn(None)[P.MASS] for _ in range(200)]) / nominal.mass
+    assert 0.8 <= masses.min() < 0.85 and 1.15 < masses.max() <= 1.2
+    inertia = np.array([drawn(None)[P.IXX : P.IZZ + 1] for _ in range(50)]) / nominal.inertia
+    assert inertia.min() >= 0.9 and inertia.max() <= 1.1
+    assert np.std(inertia[:, 0] - inertia[:, 1]) > 0.01  # each axis drawn on its own
+    winds = np.array([np.hypot(*drawn(None)[[P.WIND_NORTH, P.WIND_EAST]]) for _ in range(200)])
+    assert winds.max() <= 4.0 and winds.min() < 0.5 and winds.max() > 3.5
+
+
+def test_a_drawn_wind_carries_the_hovering_vehicle_downwind() -> None:
+    # the default vehicle has rotor drag: at the hover action the air drags it along
+    env = HoverEnv(randomize={"wind_speed": 5.0}, start_spread=0.0, start_yaw=0.0)
+    for seed in range(3):
+        env.reset(seed=seed)
+        wind = env._world.params[0][[P.WIND_NORTH, P.WIND_EAST]]
+        for _ in range(100):
+            observation, *_ = env.step(np.zeros(4))
+        velocity = observation[3:5]
+        cosine = velocity @ wind / (np.linalg.norm(velocity) * np.linalg.norm(wind))
+        assert cosine > 0.95 and np.linalg.norm(velocity) > 0.2
+
+
+def test_turbulence_is_drawn_anew_each_episode_unless_the_wind_sets_its_seed() -> None:
+    def flown(wind: qp.Wind, seed: int) -> np.ndarray:
+        env = HoverEnv(environment=qp.Environment(wind=wind), start_spread=0.0, start_yaw=0.0)
+        env.reset(seed=seed)
+        return np.array([env.step(np.zeros(4))[0] for _ in range(100)])
+
+    gusty = qp.Wind(turbulence="severe")
+    assert np.array_equal(flown(gusty, 1), flown(gusty, 1))
+    assert not np.array_equal(flown(gusty, 1), flown(gusty, 2))
+    fixed = qp.Wind(turbulence="severe", seed=9)
+    assert np.array_equal(flown(fixed, 1), flown(fixed, 2))
+
+
 def test_make_vecs_episode_limit_truncates_like_a_time_limit() -> None:
     envs = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=2, max_episode_steps=5,
                               vectorization_mode="vector_entry_point", start_spread=0.0)
@@ -163,6 +213,10 @@ def test_bad_options_are_refused() -> None:
         HoverEnv(reward={"speed": 1.0})
     with pytest.raises(ValueError, match="whole number of physics steps"):
         HoverEnv(control_rate=300.0)
+    with pytest.raises(ValueError, match="randomize has no field 'colour'"):
+        HoverEnv(randomize={"colour": 0.1})
+    with pytest.raises(ValueError, match=r"randomize\['mass'\] must be from 0 to below 1"):
+        HoverEnv(randomize={"mass": 1.5})
     with pytest.raises(ValueError, match="num_envs"):
         HoverVectorEnv(num_envs=0)
 

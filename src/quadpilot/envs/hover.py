@@ -41,12 +41,20 @@ from quadpilot.core.wind import AIR_SIZE
 from quadpilot.environment import Environment
 from quadpilot.simulation import kernel_state, pack_params
 from quadpilot.vehicle import Vehicle
+from quadpilot.wind import Wind
 
 FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_REWARD: dict[str, float] = {"alive": 1.0, "position": 0.5, "velocity": 0.05,
                                     "rates": 0.05, "action": 0.01}
 ACTIONS = ("rotor_speeds",)
+# Vehicle fields randomised per episode by ``randomize={name: w}``: each (each axis of the
+# inertia) multiplied by a factor drawn uniformly from [1 − w, 1 + w], 0 ≤ w < 1
+VEHICLE_FIELDS = ("mass", "inertia", "thrust_coefficient", "drag_coefficient",
+                  "motor_time_constant")
+# ... and ``wind_speed``: a mean horizontal wind of a speed drawn from [0, w] m/s, from a
+# direction drawn uniformly, in place of the environment's mean wind
+RANDOMIZABLE = (*VEHICLE_FIELDS, "wind_speed")
 ATTITUDES = ("rotation", "quaternion")
 
 
@@ -58,7 +66,8 @@ class _World:
                  target: tuple[float, float, float], start_spread: float, start_yaw: float,
                  control_rate: float, dt: float, episode_time: float, arena: float,
                  max_tilt: float, attitude: str, action: str,
-                 reward: Mapping[str, float] | None) -> None:
+                 reward: Mapping[str, float] | None,
+                 randomize: Mapping[str, float] | None) -> None:
         if action not in ACTIONS:
             raise ValueError(f"action must be one of {', '.join(ACTIONS)}, not {action!r}")
         if attitude not in ATTITUDES:
@@ -76,6 +85,18 @@ class _World:
         for name, value in (("start_spread", start_spread), ("start_yaw", start_yaw)):
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be finite and at least 0, not {value!r}")
+        self.randomize: dict[str, float] = {}
+        for key, value in (randomize or {}).items():
+            if key not in RANDOMIZABLE:
+                raise ValueError(f"randomize has no field {key!r} (fields: "
+                                 f"{', '.join(RANDOMIZABLE)})")
+            width = float(value)
+            in_range = 0.0 <= width < 1.0 if key in VEHICLE_FIELDS else width >= 0.0
+            if not (math.isfinite(width) and in_range):
+                raise ValueError(f"randomize[{key!r}] must be "
+                                 f"{'from 0 to below 1' if key in VEHICLE_FIELDS else '>= 0'}, "
+                                 f"not {value!r}")
+            self.randomize[key] = width
         substeps = round(1.0 / (control_rate * dt))
         if substeps < 1 or abs(substeps * control_rate * dt - 1.0) > 1e-9:
             raise ValueError(f"1/control_rate ({1.0 / control_rate:g} s) must be a whole number "
@@ -126,11 +147,14 @@ class _World:
         """Environment ``index`` back to a fresh start drawn from ``rng``."""
         offset = rng.uniform(-self.start_spread, self.start_spread, 3)
         yaw = float(rng.uniform(-self.start_yaw, self.start_yaw))
+        vehicle, environment = self._drawn_world(rng)
+        # the turbulence's seed (a wind that sets its own replays it every episode)
+        self.params[index] = pack_params(vehicle, environment, seed=int(rng.integers(2**63)))
         x, y, altitude = self.target + offset
         rigid_body = np.zeros(S.RIGID_BODY_SIZE)
         rigid_body[S.X], rigid_body[S.Y], rigid_body[S.Z] = x, y, -max(altitude, 0.0)
         rigid_body[S.YAW] = yaw
-        self.states[index] = kernel_state(self.vehicle, self.environment, rigid_body)
+        self.states[index] = kernel_state(vehicle, environment, rigid_body)
         self.air[index] = 0.0
         self.aggregates[index] = new_aggregates()
         self.actions[index] = 0.0
@@ -138,6 +162,35 @@ class _World:
         self.status[index] = S.STATUS_OK
         envstep.observe(self.states[index], self.targets[index], self.actions[index],
                         self.quaternion, self.observations[index])
+
+    def _drawn_world(self, rng: np.random.Generator) -> tuple[Vehicle, Environment]:
+        """The vehicle and environment of an episode: the given ones, with each randomised
+        field drawn (see :data:`RANDOMIZABLE`)."""
+        vehicle, environment = self.vehicle, self.environment
+        if not self.randomize:
+            return vehicle, environment
+        changes: dict[str, Any] = {}
+        for name in VEHICLE_FIELDS:
+            width = self.randomize.get(name)
+            if width:
+                value = getattr(vehicle, name)
+                if name == "inertia":
+                    changes[name] = tuple(float(axis * rng.uniform(1.0 - width, 1.0 + width))
+                                          for axis in value)
+                else:
+                    changes[name] = float(value * rng.uniform(1.0 - width, 1.0 + width))
+        if changes:
+            vehicle = vehicle.model_copy(update=changes)
+        top = self.randomize.get("wind_speed")
+        if top:
+            speed = float(rng.uniform(0.0, top))
+            heading = float(rng.uniform(0.0, 2.0 * math.pi))
+            velocity = (speed * math.cos(heading), speed * math.sin(heading), 0.0)
+            # the mean wind drawn; the given wind's turbulence and gusts kept
+            base = environment.wind if environment.wind is not None else Wind()
+            wind = base.model_copy(update={"velocity": velocity, "speed": None})
+            environment = environment.model_copy(update={"wind": wind})
+        return vehicle, environment
 
     def info(self, index: int) -> dict[str, Any]:
         return {"time_s": float(self.steps[index] * self.control_period),
@@ -149,7 +202,7 @@ _OPTIONS_DOC = """Options (all keyword): ``vehicle`` (a preset's name or a
 air, standard atmosphere, ground), ``target`` [x north, y east, altitude] m, ``start_spread`` m,
 ``start_yaw`` rad, ``control_rate`` Hz, ``dt`` s, ``episode_time`` s, ``arena`` m, ``max_tilt``
 rad, ``attitude`` ("rotation" or "quaternion"), ``action`` ("rotor_speeds"), ``reward`` (weights
-by term, see :data:`DEFAULT_REWARD`)."""
+by term, see :data:`DEFAULT_REWARD`), ``randomize`` (per episode, see :data:`RANDOMIZABLE`)."""
 
 
 def _options(vehicle: str | Vehicle = "luukkonen2011", environment: Environment | None = None,
@@ -157,11 +210,12 @@ def _options(vehicle: str | Vehicle = "luukkonen2011", environment: Environment 
              start_yaw: float = 0.5, control_rate: float = 100.0, dt: float = 0.001,
              episode_time: float = 10.0, arena: float = 10.0, max_tilt: float = 1.2,
              attitude: str = "rotation", action: str = "rotor_speeds",
-             reward: Mapping[str, float] | None = None) -> dict[str, Any]:
+             reward: Mapping[str, float] | None = None,
+             randomize: Mapping[str, float] | None = None) -> dict[str, Any]:
     return dict(vehicle=vehicle, environment=environment, target=target,
                 start_spread=start_spread, start_yaw=start_yaw, control_rate=control_rate,
                 dt=dt, episode_time=episode_time, arena=arena, max_tilt=max_tilt,
-                attitude=attitude, action=action, reward=reward)
+                attitude=attitude, action=action, reward=reward, randomize=randomize)
 
 
 class HoverEnv(gymnasium.Env[FloatArray, FloatArray]):
