@@ -36,10 +36,10 @@ def pd_policy(env: HoverEnv, gravity: float = 9.80665) -> Callable[[np.ndarray],
     b, d, arm = vehicle.thrust_coefficient, vehicle.drag_coefficient, vehicle.arm_length
 
     def act(observation: np.ndarray) -> np.ndarray:
-        # world x north, y east, z up → NED
+        # position error and velocity [north, east, up] → NED; the attitude is body → NED
         error = observation[0:3] * (1.0, 1.0, -1.0)
         velocity = observation[3:6] * (1.0, 1.0, -1.0)
-        rotation = observation[6:15].reshape(3, 3) * np.array([[1.0], [1.0], [-1.0]])
+        rotation = observation[6:15].reshape(3, 3)
         p, q, r = observation[15:18]
         roll = math.atan2(rotation[2, 1], rotation[2, 2])
         pitch = -math.asin(max(-1.0, min(1.0, rotation[2, 0])))

@@ -24,11 +24,13 @@ from quadpilot.envs import HoverEnv, HoverVectorEnv  # noqa: E402
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
-@pytest.mark.parametrize("attitude", ["rotation", "quaternion"])
-def test_hover_passes_gymnasiums_env_checker(attitude: str) -> None:
+@pytest.mark.parametrize(("attitude", "action"), [
+    ("rotation", "rotor_speeds"), ("quaternion", "rotor_speeds"), ("rotation", "thrust_rates"),
+    ("quaternion", "attitude")])
+def test_hover_passes_gymnasiums_env_checker(attitude: str, action: str) -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make("quadpilot/Hover-v0", attitude=attitude)
+    env = gymnasium.make("quadpilot/Hover-v0", attitude=attitude, action=action)
     with warnings.catch_warnings():
         # the observation's bounds are infinite on purpose (a state the vehicle can reach)
         warnings.filterwarnings("ignore", message=".*Box observation space m.*infinity")
@@ -40,7 +42,7 @@ def test_the_observation_is_the_vehicles_state_in_the_documented_layout() -> Non
     env = HoverEnv(target=(1.0, 2.0, 10.0), start_spread=0.0, start_yaw=0.0)
     observation, _ = env.reset(seed=0)  # at the target, level, at rest
     assert np.allclose(observation[0:6], 0.0)
-    assert np.allclose(observation[6:15].reshape(3, 3), np.diag([1.0, 1.0, -1.0]))
+    assert np.allclose(observation[6:15].reshape(3, 3), np.eye(3))  # body FRD → NED
     assert np.allclose(observation[15:], 0.0)
     # rotors at the hover speed of the start: the action 0 holds it
     for _ in range(50):
@@ -66,7 +68,7 @@ def test_falling_with_the_rotors_slowed_is_free_fall_until_the_ground_terminates
     while not (terminated or truncated):
         _, reward, terminated, truncated, _ = env.step(-np.ones(4))
         steps += 1
-    assert terminated and not truncated and reward == 0.0
+    assert terminated and not truncated and reward == -100.0
     # from 2 m with nothing but the motors' lag holding it up: at least the free-fall time
     assert steps * env.control_period >= math.sqrt(2 * 2.0 / 9.80665) - 0.011
     with pytest.raises(RuntimeError, match="reset"):
@@ -82,8 +84,71 @@ def test_an_unbalanced_action_flips_the_vehicle_and_the_tilt_limit_terminates() 
         observation, _, terminated, _, _ = env.step(np.array([0.0, 1.0, 0.0, -1.0]))
         steps += 1
     assert terminated and steps < 100
-    tilt = math.acos(-observation[14])  # the body's z axis against the vertical
+    tilt = math.acos(observation[14])  # the body's z axis against the vertical (NED r22)
     assert tilt > 0.5
+
+
+def test_the_rate_action_is_flown_by_the_inner_loops_rate_terms() -> None:
+    env = HoverEnv(action="thrust_rates", start_spread=0.0, start_yaw=0.0, max_rate=3.0)
+    observation, _ = env.reset(seed=0)
+    for _ in range(100):  # thrust at the weight, no rates: it holds
+        observation, *_ = env.step(np.zeros(4))
+    assert np.linalg.norm(observation[0:3]) < 0.02 and np.linalg.norm(observation[15:18]) < 1e-6
+    for _ in range(20):  # a roll rate of 0.1 × 3 rad/s, reached within 0.2 s
+        observation, *_ = env.step(np.array([0.0, 0.1, 0.0, 0.0]))
+    assert observation[15] == pytest.approx(0.3, rel=0.05)
+    assert abs(observation[16]) < 0.01 and abs(observation[17]) < 0.01
+
+
+@pytest.mark.parametrize("law", ["paper", "geometric", "pid", "robust"])
+def test_the_attitude_action_is_flown_by_the_chosen_controllers_inner_loop(law: str) -> None:
+    env = HoverEnv(action="attitude", start_spread=0.0, start_yaw=0.0, max_angle=0.5,
+                   controller=qp.Controller.preset(law), max_tilt=1.0)
+    env.reset(seed=0)
+    for _ in range(150):  # roll 0.1 rad, pitch −0.05 rad, yaw 0.3 rad, the weight's thrust
+        observation, _, terminated, _, _ = env.step(np.array([0.2, -0.1, 0.3 / math.pi, 0.0]))
+        assert not terminated
+    rotation = observation[6:15].reshape(3, 3)  # body FRD → NED
+    roll = math.atan2(rotation[2, 1], rotation[2, 2])
+    pitch = -math.asin(rotation[2, 0])
+    yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+    assert (roll, pitch, yaw) == pytest.approx((0.1, -0.05, 0.3), abs=0.01)
+
+
+def test_the_rotation_matrix_is_a_rotation_and_agrees_with_the_quaternion() -> None:
+    matrix, quaternion = HoverEnv(), HoverEnv(attitude="quaternion")
+    for env in (matrix, quaternion):
+        env.reset(seed=4)
+    actions = np.random.default_rng(2).uniform(-0.3, 0.3, (30, 4))
+    for action in actions:
+        rows = matrix.step(action)[0][6:15].reshape(3, 3)
+        w, x, y, z = quaternion.step(action)[0][6:10]
+        expected = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(rows, expected, atol=1e-12)
+        assert np.linalg.det(rows) == pytest.approx(1.0)
+
+
+def test_ending_an_episode_early_never_pays() -> None:
+    # far from the target every step's reward is negative; a crash costs more than all of them
+    env = HoverEnv(start_spread=4.0)
+    env.reset(seed=0)
+    flipped = 0.0
+    terminated = False
+    while not terminated:
+        _, reward, terminated, _, _ = env.step(np.array([0.0, 1.0, 0.0, -1.0]))
+        flipped += reward
+    assert reward == -100.0
+    env.reset(seed=0)
+    held = 0.0
+    for _ in range(1000):
+        _, reward, terminated, truncated, _ = env.step(np.zeros(4))
+        held += reward
+        if terminated or truncated:
+            break
+    assert flipped < -100.0 and held > -1000.0 * 2.1  # at most 4√3 m off: −2.5 a step, no more
 
 
 def test_an_episode_is_truncated_at_its_time_limit() -> None:
@@ -105,9 +170,11 @@ def test_the_same_seed_gives_the_same_episode() -> None:
     assert not np.array_equal(episode(3), episode(4))
 
 
-def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions() -> None:
+@pytest.mark.parametrize("action", ["rotor_speeds", "thrust_rates", "attitude"])
+def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions(action: str) -> None:
     count, steps = 6, 120
     options: dict[str, Any] = dict(
+        action=action, controller=qp.Controller.preset("pid") if action == "attitude" else None,
         episode_time=0.4, max_tilt=0.6, randomize={"mass": 0.2, "wind_speed": 3.0},
         environment=qp.Environment(wind=qp.Wind(turbulence="moderate")))
     vector = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=count,
@@ -206,6 +273,32 @@ def test_make_vecs_episode_limit_truncates_like_a_time_limit() -> None:
     assert truncations == [False] * 4 + [True]
 
 
+def test_the_vector_env_refuses_misuse_in_one_line_and_honours_a_reset_mask() -> None:
+    envs = HoverVectorEnv(num_envs=np.int64(3))
+    with pytest.raises(RuntimeError, match="reset"):
+        envs.step(np.zeros((3, 4)))
+    envs.reset(seed=0)
+    for shape in [(4,), (3, 3), (4, 3), (12,)]:
+        with pytest.raises(ValueError, match=r"must have shape \(3, 4\)"):
+            envs.step(np.zeros(shape))
+    for _ in range(20):
+        observations, _, _, _, infos = envs.step(np.full((3, 4), -0.2))
+    assert np.allclose(infos["time_s"], 0.2) and infos["_time_s"].all()
+    reset, infos = envs.reset(options={"reset_mask": [True, False, True]})
+    assert np.array_equal(reset[1], observations[1])  # env 1 kept its state, sinking
+    assert not np.array_equal(reset[0], observations[0])
+    assert list(infos["time_s"]) == [0.0, pytest.approx(0.2), 0.0]
+    with pytest.raises(ValueError, match="seed must be"):
+        envs.reset(seed="x")  # type: ignore[arg-type]
+    single = HoverEnv()
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match=r"must have shape \(4,\)"):
+        single.step(np.zeros((2, 2)))
+    # a NaN in the action is taken as 0 (the observation shows it so)
+    observation = single.step(np.array([np.nan, 0.0, 0.0, 0.0]))[0]
+    assert np.all(np.isfinite(observation)) and observation[18] == 0.0
+
+
 def test_bad_options_are_refused() -> None:
     with pytest.raises(ValueError, match="action"):
         HoverEnv(action="wings")
@@ -219,6 +312,16 @@ def test_bad_options_are_refused() -> None:
         HoverEnv(randomize={"mass": 1.5})
     with pytest.raises(ValueError, match="num_envs"):
         HoverVectorEnv(num_envs=0)
+    with pytest.raises(ValueError, match="Hover-v0 has no option 'speed'"):
+        HoverEnv(speed=3.0)
+    with pytest.raises(ValueError, match="target must be three finite numbers"):
+        HoverEnv(target=(1.0, 2.0))
+    with pytest.raises(ValueError, match="must exceed start_spread"):
+        HoverEnv(target=(0.0, 0.0, 0.5))
+    with pytest.raises(ValueError, match="must be finite"):
+        HoverEnv(reward={"alive": float("nan")})
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        HoverVectorEnv(num_envs=2, max_episode_steps=2.5)  # type: ignore[arg-type]
 
 
 def test_importing_quadpilot_does_not_import_gymnasium() -> None:
