@@ -320,6 +320,8 @@ def test_bad_options_are_refused() -> None:
         HoverEnv(target=(0.0, 0.0, 0.5))
     with pytest.raises(ValueError, match="must be finite"):
         HoverEnv(reward={"alive": float("nan")})
+    with pytest.raises(ValueError, match="inside the arena"):
+        HoverEnv(start_spread=6.0, target=(0.0, 0.0, 20.0))
     with pytest.raises(ValueError, match="max_episode_steps"):
         HoverVectorEnv(num_envs=2, max_episode_steps=2.5)  # type: ignore[arg-type]
 

@@ -104,6 +104,9 @@ class _World:
         for name, value in (("start_spread", start_spread), ("start_yaw", start_yaw)):
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be finite and at least 0, not {value!r}")
+        if math.sqrt(3.0) * start_spread >= arena:
+            raise ValueError(f"start_spread ({start_spread} m) must leave every start inside the "
+                             f"arena ({arena} m): at most arena/√3 = {arena / math.sqrt(3):.3g} m")
         self.randomize: dict[str, float] = {}
         for key, value in (randomize or {}).items():
             if key not in RANDOMIZABLE:
