@@ -536,6 +536,7 @@ def trajectory_planner(plan: Scenario, hurdle_map: HurdleMap, tick: int,
             thin = minimum_snap.thinned(points, thinning)
             if len(thin) < len(points):
                 routes.append(thin)
+
         def planned(route: np.ndarray, refine: bool) -> Trajectory | None:
             return minimum_snap.plan(route, speed=speed, acceleration=acceleration,
                                      max_tilt=max_tilt, gravity=gravity, quantum=quantum,

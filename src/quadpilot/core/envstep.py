@@ -74,6 +74,7 @@ def fly_commanded(state: np.ndarray, action: np.ndarray, mode: int, settings: np
     inputs = np.empty(4)
     references = np.empty(6)
     setpoint = np.zeros(SETPOINT_SIZE)
+    thrust = 0.0
     if mode == ACTION_ROTOR_SPEEDS:
         for k in range(4):
             clipped[k] = _scaled(action[k], settings[SETTING_HOVER],
@@ -84,6 +85,8 @@ def fly_commanded(state: np.ndarray, action: np.ndarray, mode: int, settings: np
         setpoint[1] = action[1] * settings[SETTING_MAX_ANGLE]
         setpoint[2] = action[2] * math.pi
         setpoint[3] = _thrust(action[3], settings)
+    elif mode == ACTION_THRUST_RATES:  # [thrust, p, q, r]
+        thrust = _thrust(action[0], settings)
     for _ in range(substeps):
         if mode == ACTION_ATTITUDE:
             control(state, setpoint, ATTITUDE_MODE, params, gains, memory, references, inputs,
@@ -91,8 +94,7 @@ def fly_commanded(state: np.ndarray, action: np.ndarray, mode: int, settings: np
         elif mode == ACTION_THRUST_RATES:  # [thrust, p, q, r]: the inner loop's rate terms
             ratio = density_ratio(params, state[S.Z])
             rate = settings[SETTING_MAX_RATE]
-            actuate(_thrust(action[0], settings),
-                    gains[G.ROLL_KD] * (action[1] * rate - state[6]),
+            actuate(thrust, gains[G.ROLL_KD] * (action[1] * rate - state[6]),
                     gains[G.PITCH_KD] * (action[2] * rate - state[7]),
                     gains[G.YAW_KD] * (action[3] * rate - state[8]), False, params, gains,
                     params[P.THRUST_COEFFICIENT] * ratio, params[P.ARM_LENGTH],

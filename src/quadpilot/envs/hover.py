@@ -125,11 +125,10 @@ class _World:
                              f"of physics steps dt ({dt:g} s)")
         self.vehicle = vehicle if isinstance(vehicle, Vehicle) else Vehicle.preset(vehicle)
         self.environment = environment if environment is not None else Environment()
-        self.count = count
         self.dt = dt
         self.substeps = substeps
         self.control_period = substeps * dt
-        self.max_steps = math.ceil(episode_time / self.control_period - 1e-9)
+        max_steps = math.ceil(episode_time / self.control_period - 1e-9)
         self.quaternion = attitude == "quaternion"
         self.start_spread = start_spread
         self.start_yaw = start_yaw
@@ -147,7 +146,7 @@ class _World:
         self.settings[envstep.SETTING_SPEED_DOWN] = speed_down
         self.settings[envstep.SETTING_ARENA] = arena
         self.settings[envstep.SETTING_TILT_COSINE] = math.cos(max_tilt)
-        self.settings[envstep.SETTING_MAX_STEPS] = self.max_steps
+        self.settings[envstep.SETTING_MAX_STEPS] = max_steps
         weight = self.vehicle.mass * self.environment.gravity
         fastest = top if top is not None else 2.0 * hover
         most = 4.0 * self.vehicle.thrust_coefficient * fastest**2
@@ -367,8 +366,7 @@ class HoverVectorEnv(VectorEnv[FloatArray, FloatArray, npt.NDArray[Any]]):
                     or not isinstance(max_episode_steps, numbers.Integral)
                     or max_episode_steps < 1):
                 raise ValueError(f"max_episode_steps must be >= 1, not {max_episode_steps!r}")
-            self._world.max_steps = int(max_episode_steps)
-            self._world.settings[envstep.SETTING_MAX_STEPS] = self._world.max_steps
+            self._world.settings[envstep.SETTING_MAX_STEPS] = int(max_episode_steps)
         self.single_observation_space = self._world.observation_space
         self.single_action_space = self._world.action_space
         self.observation_space = batch_space(self.single_observation_space, count)

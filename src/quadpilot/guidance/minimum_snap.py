@@ -599,11 +599,16 @@ def _reshaped(system: _System, shape: FloatArray, limits: _Limits) -> FloatArray
     return times
 
 
+def _whole_quanta(times: FloatArray, quantum: float) -> FloatArray:
+    """How many quanta each of ``times`` takes, rounded up (one at least)."""
+    return np.asarray(np.maximum(np.ceil(times / quantum - 1e-9), 1.0), dtype=np.float64)
+
+
 def _lengthened(system: _System, times: FloatArray, limits: _Limits,
                 quantum: float) -> tuple[FloatArray, FloatArray] | None:
     """``times`` in whole quanta, each segment lengthened where its exact peaks still break a
     limit, and the coefficients they give; None if that does not settle."""
-    multiples = np.maximum(np.ceil(times / quantum - 1e-9), 1.0)
+    multiples = _whole_quanta(times, quantum)
     for attempt in range(LENGTHEN_ROUNDS):
         times = multiples * quantum
         coefficients = system.solve(times)
@@ -629,7 +634,7 @@ def _scaled_whole(system: _System, times: FloatArray, limits: _Limits,
     (which keeps the curve, as lengthening single segments does not), and the coefficients they
     give; None if that does not settle."""
     for _ in range(UNIFORM_ROUNDS):
-        rounded = np.maximum(np.ceil(times / quantum - 1e-9), 1.0) * quantum
+        rounded = _whole_quanta(times, quantum) * quantum
         coefficients = system.solve(rounded)
         worst = float(_exact_factors(coefficients, rounded, limits, CHECK_SAMPLES).max())
         if worst <= 1.0:
@@ -808,9 +813,8 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     fly) where the trajectory still passes.  With ``longest`` (m), every chord longer than that
     is first split into equal parts (points with yaw free, not counted as inserted): a segment
     that must speed up, cruise and slow down is a poor fit for one polynomial, and the split
-    gives the times more to shape.  None if that
-    would take more than max_inserted points in all, or if the limits cannot be met.
-    ValueError on bad input."""
+    gives the times more to shape.  None if that would take more than max_inserted points in
+    all, or if the limits cannot be met.  ValueError on bad input."""
     route = _checked_route(points)
     limits = _Limits(
         speed=_positive("speed", speed),
