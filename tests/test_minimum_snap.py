@@ -143,6 +143,17 @@ def test_long_chords_are_split_into_equal_parts_and_every_given_point_is_still_p
     assert split.evaluate(split.duration)[0, 3] == pytest.approx(1.0)
 
 
+def test_a_short_longest_splits_a_route_into_a_bounded_number_of_segments() -> None:
+    # a slow cruise (longest = speed² / acceleration = 0.04 m) over 33 m: not 825 segments
+    points = np.array([[0, 0, 2, 0], [3, 0, 2, np.nan], [3, 3, 2, np.nan], [30, 3, 2, 0.0]])
+    trajectory = ms.plan(points, speed=0.2, acceleration=1.0, max_tilt=0.3, gravity=9.81,
+                         quantum=0.02, longest=0.04)
+    assert trajectory is not None
+    assert ms.SPLIT_SEGMENTS - 3 <= len(trajectory.durations) <= ms.SPLIT_SEGMENTS + 3
+    assert np.linalg.norm(np.diff(trajectory.points[:, :3], axis=0), axis=1).max() <= (
+        33.0 / ms.SPLIT_SEGMENTS + 1e-9)
+
+
 def test_points_are_inserted_until_the_clearance_test_and_the_corridor_pass() -> None:
     # Left alone the curve swings 1.3 m to the south of the first leg before the corner.
     points = np.array([[0, 0, 10, 0], [10, 0, 10, np.nan], [14, 9, 10, 0]], dtype=float)

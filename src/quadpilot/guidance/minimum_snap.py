@@ -64,6 +64,7 @@ UNIFORM_ROUNDS = 8  # roundings of the refined times, each scaled by the worst e
 CORRIDOR_SHARE = 0.9  # ... and the refined curve kept within this share of the corridor (rounding
 #                       the times to whole quanta moves it a little)
 SAME_POINT = 1e-9  # m and rad: consecutive points this close are one point
+SPLIT_SEGMENTS = 48  # the most segments splitting long chords may make of a route
 
 
 def _falling_factorial(power: int, order: int) -> float:
@@ -746,7 +747,11 @@ def _with_midpoints(route: FloatArray, durations: FloatArray,
 
 def _split_long(route: FloatArray, longest: float) -> FloatArray:
     """The route with every chord longer than ``longest`` (m) split into equal parts by points
-    on it (yaw free)."""
+    on it (yaw free); ``longest`` is first raised where needed so that the splits add at most
+    SPLIT_SEGMENTS segments in all (a slow cruise's short ``longest`` would otherwise make
+    hundreds, and the time optimisation's cost grows with their number)."""
+    chords = np.linalg.norm(np.diff(route[:, :YAW], axis=0), axis=1)
+    longest = max(longest, float(chords.sum()) / SPLIT_SEGMENTS)
     points = [route[0]]
     for start, end in itertools.pairwise(route):
         parts = math.ceil(float(np.linalg.norm(end[:YAW] - start[:YAW])) / longest - 1e-9)
@@ -811,7 +816,8 @@ def plan(points: npt.ArrayLike, *, speed: float, acceleration: float, max_tilt: 
     the curve from swinging wide of a sharp corner.  The times of the route that passes are
     then shortened by an optimiser (SLSQP, unless not ``refine``: quicker to plan, and longer to
     fly) where the trajectory still passes.  With ``longest`` (m), every chord longer than that
-    is first split into equal parts (points with yaw free, not counted as inserted): a segment
+    is first split into equal parts (points with yaw free, not counted as inserted; longer
+    parts where that would make more than SPLIT_SEGMENTS segments): a segment
     that must speed up, cruise and slow down is a poor fit for one polynomial, and the split
     gives the times more to shape.  None if that would take more than max_inserted points in
     all, or if the limits cannot be met.  ValueError on bad input."""
