@@ -5,13 +5,28 @@ it observes afterwards and how the step is judged, in one compiled call for one 
 spread over the cores, for many.  A vector of environments runs the very function a single one
 does, so the two agree bit for bit by construction.
 
-Observation layout (:data:`OBSERVATION_SIZE` entries with the rotation-matrix attitude,
-:data:`OBSERVATION_SIZE_QUATERNION` with the quaternion):
-  0–2   the target's position minus the vehicle's, m, as [north, east, up]
+Every environment has a sequence of targets (one for Hover) and the index of the current one;
+a target counts reached within ``SETTING_RADIUS`` of it (never, with radius 0), and reaching
+the last ends the episode a success.  Hurdles (prisms on polygons, as the guidance's arrays
+hold them: none for Hover and Waypoints) end it when the body touches one, and a horizontal
+range sensor reads the distance to them along beams spread evenly around the vehicle's heading.
+With sensors (``SETTING_SENSED``), the sensors are sampled and the estimate advanced every
+physics step (:func:`quadpilot.core.estimation.sense_and_estimate`): the observation and the
+attitude and rate actions read the estimate, while the reward, the endings and the range sensor
+are of the true state.
+
+Observation layout (:func:`observation_size`): with the rotation-matrix attitude
+  0–2   the current target's position minus the vehicle's, m, as [north, east, up]
   3–5   the vehicle's velocity, m/s, as [north, east, up]
   6–14  the attitude: the rotation matrix from body FRD to NED, row by row (or 6–9 its
-        quaternion [w, x, y, z])
-  then  the body rates p, q, r, rad/s, and the last action (4 entries, as clipped)
+        quaternion [w, x, y, z], everything after then 5 entries earlier)
+  15–17 the body rates p, q, r, rad/s
+  18–21 the last action (4 entries, as clipped)
+  then  for each of the ``SETTING_LOOKAHEAD`` targets after the current one (the last one
+        repeated past the end), its position minus the vehicle's, m, [north, east, up]
+  then  ``SETTING_BEAMS`` range readings, m: beam k at the heading plus 2πk/beams
+        (clockwise seen from above, as headings are), the distance to the nearest hurdle
+        side the beam meets at the vehicle's altitude, ``SETTING_RANGE`` if none within it
 """
 
 import math
@@ -25,6 +40,8 @@ from quadpilot.core import state as S
 from quadpilot.core._jit import jit, jit_parallel
 from quadpilot.core.control import ATTITUDE_MODE, SETPOINT_SIZE, actuate, control
 from quadpilot.core.dynamics import attitude_matrix, density_ratio, state_ned_velocity
+from quadpilot.core.estimation import sense_and_estimate
+from quadpilot.core.guidance import hurdle_touched
 from quadpilot.core.loop import (
     AGG_ON_GROUND,
     AGG_TOUCHDOWNS,
@@ -33,40 +50,64 @@ from quadpilot.core.loop import (
     tilt_cosine,
 )
 
-OBSERVATION_SIZE = 3 + 3 + 9 + 3 + 4
-OBSERVATION_SIZE_QUATERNION = 3 + 3 + 4 + 3 + 4
+ACTION_SIZE = 4
+BASE_OBSERVATION_SIZE = 3 + 3 + 9 + 3 + ACTION_SIZE  # before the further targets and ranges
+QUATERNION_SHORTER = 5  # the quaternion's 4 entries in place of the matrix's 9
 
 # The reward's weights, in this order in the ``weights`` array
-REWARD_TERMS = ("alive", "position", "velocity", "rates", "action", "termination")
+REWARD_TERMS = ("alive", "position", "velocity", "rates", "action", "termination", "progress",
+                "waypoint")
 # The options of :func:`step_one`, in this order in the ``settings`` array
 SETTING_HOVER = 0  # the hover rotor speed, rad/s (action 0)
 SETTING_SPEED_UP = 1  # rotor speed added at action 1, rad/s
 SETTING_SPEED_DOWN = 2  # rotor speed taken away at action −1, rad/s
-SETTING_ARENA = 3  # the largest distance from the target, m
+SETTING_ARENA = 3  # the largest distance from the current target, m
 SETTING_TILT_COSINE = 4  # cos of the largest tilt
 SETTING_MAX_STEPS = 5  # steps before truncation
 SETTING_HOVER_THRUST = 6  # the collective thrust at thrust action 0 (the weight), N
 SETTING_THRUST_UP = 7  # thrust added at thrust action 1, N
 SETTING_MAX_ANGLE = 8  # roll and pitch at attitude action ±1, rad
 SETTING_MAX_RATE = 9  # body rate at rate action ±1, rad/s
-SETTING_SIZE = 10
+SETTING_RADIUS = 10  # a target is reached within this distance, m (0: never)
+SETTING_LOOKAHEAD = 11  # targets after the current one in the observation
+SETTING_BEAMS = 12  # range readings in the observation
+SETTING_RANGE = 13  # the range sensor's reach, m
+SETTING_SENSED = 14  # 1: the sensors are sampled and the estimate observed
+SETTING_SIZE = 15
 
 # What an action is
 ACTION_ROTOR_SPEEDS = 0  # four normalised rotor speeds
 ACTION_THRUST_RATES = 1  # [collective thrust, p, q, r]
 ACTION_ATTITUDE = 2  # [roll, pitch, yaw, collective thrust]
 
+# The status of a step whose body touched a hurdle (after the kernel's own STATUS_* codes)
+STATUS_HURDLE = 4
+
+
+def observation_size(quaternion: bool, lookahead: int, beams: int) -> int:
+    """The observation's length (see the module's layout)."""
+    return (BASE_OBSERVATION_SIZE - (QUATERNION_SHORTER if quaternion else 0) + 3 * lookahead
+            + beams)
+
 
 @jit
-def fly_commanded(state: np.ndarray, action: np.ndarray, mode: int, settings: np.ndarray,
-                  params: np.ndarray, gains: np.ndarray, memory: np.ndarray, air: np.ndarray,
-                  aggregates: np.ndarray, substeps: int, dt: float) -> int:
+def fly_commanded(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode: int,
+                  settings: np.ndarray, params: np.ndarray, gains: np.ndarray,
+                  memory: np.ndarray, air: np.ndarray, aggregates: np.ndarray,
+                  sensing: np.ndarray, rings: np.ndarray, sizes: np.ndarray, tops: np.ndarray,
+                  boxes: np.ndarray, substeps: int, dt: float) -> int:
     """Fly ``state`` (20 entries, in place) for ``substeps`` steps of ``dt`` with the normalised
     ``action`` (each entry in [−1, 1]) held, as ``mode`` reads it (:data:`ACTION_ROTOR_SPEEDS`,
     :data:`ACTION_THRUST_RATES`, :data:`ACTION_ATTITUDE`); returns the status of the first step
-    that is not ``STATUS_OK`` (the state is then the offending one, for a crash the contact) or
-    ``STATUS_OK``.  ``memory`` is the controller's, carried from step to step."""
+    that is not ``STATUS_OK`` (the state is then the offending one, for a crash the contact;
+    :data:`STATUS_HURDLE` for a body touching a hurdle) or ``STATUS_OK``.  ``memory`` is the
+    controller's, carried from step to step.  With ``settings[SETTING_SENSED]``, the sensors'
+    and estimator's memory ``sensing`` is advanced at every new state and the estimate, which
+    the controller reads, kept in ``seen``."""
     size = state.shape[0]
+    sensed = settings[SETTING_SENSED] != 0.0
+    view = seen if sensed else state
+    radius = params[P.BODY_RADIUS]
     spare = np.empty(size)
     work = np.empty((5, size))
     command = np.empty(4)
@@ -89,20 +130,25 @@ def fly_commanded(state: np.ndarray, action: np.ndarray, mode: int, settings: np
         thrust = _thrust(action[0], settings)
     for _ in range(substeps):
         if mode == ACTION_ATTITUDE:
-            control(state, setpoint, ATTITUDE_MODE, params, gains, memory, references, inputs,
+            control(view, setpoint, ATTITUDE_MODE, params, gains, memory, references, inputs,
                     command)
         elif mode == ACTION_THRUST_RATES:  # [thrust, p, q, r]: the inner loop's rate terms
-            ratio = density_ratio(params, state[S.Z])
+            ratio = density_ratio(params, view[S.Z])
             rate = settings[SETTING_MAX_RATE]
-            actuate(thrust, gains[G.ROLL_KD] * (action[1] * rate - state[6]),
-                    gains[G.PITCH_KD] * (action[2] * rate - state[7]),
-                    gains[G.YAW_KD] * (action[3] * rate - state[8]), False, params, gains,
+            actuate(thrust, gains[G.ROLL_KD] * (action[1] * rate - view[6]),
+                    gains[G.PITCH_KD] * (action[2] * rate - view[7]),
+                    gains[G.YAW_KD] * (action[3] * rate - view[8]), False, params, gains,
                     params[P.THRUST_COEFFICIENT] * ratio, params[P.ARM_LENGTH],
                     params[P.DRAG_COEFFICIENT] * ratio, inputs, command)
         status = step(state, command, False, dt, params, air, spare, work, aggregates)[0]
         state[:] = spare
         if status != S.STATUS_OK:
             return status
+        if sizes.shape[0] > 0 and hurdle_touched(state[S.X], state[S.Y], -state[S.Z], radius,
+                                                 rings, sizes, tops, boxes) >= 0:
+            return STATUS_HURDLE
+        if sensed:
+            sense_and_estimate(state, params, sensing, dt, seen)
     return S.STATUS_OK
 
 
@@ -121,23 +167,62 @@ def _thrust(value: float, settings: np.ndarray) -> float:
 
 
 @jit
-def observe(state: np.ndarray, target: np.ndarray, last_action: np.ndarray, quaternion: bool,
-            out: np.ndarray) -> None:
-    """The observation of ``state`` (see the module's layout) into ``out``; ``target`` is
-    [x north, y east, altitude] m."""
-    out[0] = target[0] - state[S.X]
-    out[1] = target[1] - state[S.Y]
-    out[2] = target[2] + state[S.Z]
-    north, east, down = state_ned_velocity(state)
+def beam_range(x: float, y: float, direction_x: float, direction_y: float, altitude: float,
+               reach: float, rings: np.ndarray, sizes: np.ndarray, tops: np.ndarray,
+               boxes: np.ndarray) -> float:
+    """The distance from (x, y) along the unit direction to the nearest side of a hurdle whose
+    top is above ``altitude``, ``reach`` if none is nearer (0 from inside a footprint)."""
+    best = reach
+    for h in range(sizes.shape[0]):
+        if not altitude < tops[h]:
+            continue
+        # the box farther than the best so far: so is every side in it
+        gap_x = max(boxes[h, 0] - x, x - boxes[h, 2], 0.0)
+        gap_y = max(boxes[h, 1] - y, y - boxes[h, 3], 0.0)
+        if gap_x * gap_x + gap_y * gap_y >= best * best:
+            continue
+        ring = rings[h]
+        for k in range(sizes[h] - 1):
+            ax = ring[k, 0]
+            ay = ring[k, 1]
+            side_x = ring[k + 1, 0] - ax
+            side_y = ring[k + 1, 1] - ay
+            # x + t·d = a + s·side: t and s by Cramer's rule
+            denominator = direction_x * side_y - direction_y * side_x
+            if denominator == 0.0:  # parallel: the side's ends are met by the sides beside it
+                continue
+            gap_ax = ax - x
+            gap_ay = ay - y
+            t = (gap_ax * side_y - gap_ay * side_x) / denominator
+            s = (gap_ax * direction_y - gap_ay * direction_x) / denominator
+            if 0.0 <= t < best and 0.0 <= s <= 1.0:
+                best = t
+    return best
+
+
+@jit
+def observe(view: np.ndarray, state: np.ndarray, targets: np.ndarray, current: int,
+            last_action: np.ndarray, quaternion: bool, settings: np.ndarray, rings: np.ndarray,
+            sizes: np.ndarray, tops: np.ndarray, boxes: np.ndarray, out: np.ndarray) -> None:
+    """The observation (see the module's layout) into ``out``: of the state ``view`` (the true
+    ``state`` or its estimate), the range readings of the true ``state``; ``targets`` (n, 3)
+    are [x north, y east, altitude] m, ``current`` the index of the current one (n, past
+    the last, reads as the last)."""
+    last = targets.shape[0] - 1
+    index = min(current, last)
+    out[0] = targets[index, 0] - view[S.X]
+    out[1] = targets[index, 1] - view[S.Y]
+    out[2] = targets[index, 2] + view[S.Z]
+    north, east, down = state_ned_velocity(view)
     out[3] = north
     out[4] = east
     out[5] = -down
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = attitude_matrix(view)  # body → NED
     if quaternion:
         for k in range(4):
-            out[6 + k] = state[S.QUATERNION + k]
-        rates = 10
+            out[6 + k] = view[S.QUATERNION + k]
+        at = 10
     else:
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = attitude_matrix(state)  # body → NED
         out[6] = r00
         out[7] = r01
         out[8] = r02
@@ -147,80 +232,130 @@ def observe(state: np.ndarray, target: np.ndarray, last_action: np.ndarray, quat
         out[12] = r20
         out[13] = r21
         out[14] = r22
-        rates = 15
-    out[rates] = state[6]
-    out[rates + 1] = state[7]
-    out[rates + 2] = state[8]
-    for k in range(4):
-        out[rates + 3 + k] = last_action[k]
+        at = 15
+    out[at] = view[6]
+    out[at + 1] = view[7]
+    out[at + 2] = view[8]
+    for k in range(ACTION_SIZE):
+        out[at + 3 + k] = last_action[k]
+    at += 3 + ACTION_SIZE
+    for ahead in range(1, int(settings[SETTING_LOOKAHEAD]) + 1):
+        later = min(index + ahead, last)
+        out[at] = targets[later, 0] - view[S.X]
+        out[at + 1] = targets[later, 1] - view[S.Y]
+        out[at + 2] = targets[later, 2] + view[S.Z]
+        at += 3
+    beams = int(settings[SETTING_BEAMS])
+    if beams > 0:  # of the true pose: the sensor sees the world, not the estimate
+        t00, _, _, t10, _, _, _, _, _ = attitude_matrix(state)
+        heading = math.atan2(t10, t00)
+        for k in range(beams):
+            angle = heading + 2.0 * math.pi * k / beams
+            out[at + k] = beam_range(state[S.X], state[S.Y], math.cos(angle), math.sin(angle),
+                                     -state[S.Z], settings[SETTING_RANGE], rings, sizes, tops,
+                                     boxes)
+
+
+@jit
+def target_distance(state: np.ndarray, targets: np.ndarray, current: int) -> float:
+    """The true distance from the vehicle to target ``current`` (the last, past it), m."""
+    index = min(current, targets.shape[0] - 1)
+    return math.sqrt((targets[index, 0] - state[S.X]) ** 2 + (targets[index, 1] - state[S.Y]) ** 2
+                     + (targets[index, 2] + state[S.Z]) ** 2)
 
 
 @jit
 def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
-          aggregates: np.ndarray, status: int, steps: int, quaternion: bool,
-          weights: np.ndarray, settings: np.ndarray) -> tuple[float, bool, bool]:
-    """The reward, terminated and truncated of a step that ended in ``state``."""
-    error = math.sqrt(observation[0] ** 2 + observation[1] ** 2 + observation[2] ** 2)
-    speed = math.sqrt(observation[3] ** 2 + observation[4] ** 2 + observation[5] ** 2)
-    at = 10 if quaternion else 15
-    rates = math.sqrt(observation[at] ** 2 + observation[at + 1] ** 2 + observation[at + 2] ** 2)
+          aggregates: np.ndarray, status: int, steps: int, targets: np.ndarray, current: int,
+          before: float, weights: np.ndarray, settings: np.ndarray
+          ) -> tuple[float, bool, bool, int]:
+    """The reward, terminated and truncated of a step that ended in the true ``state``, and the
+    index of the current target after it (the number of targets once the last is reached: the
+    episode then ends a success).  ``before`` is the distance to target ``current`` before the
+    step."""
+    error = target_distance(state, targets, current)
+    north, east, down = state_ned_velocity(state)
+    speed = math.sqrt(north * north + east * east + down * down)
+    rates = math.sqrt(state[6] ** 2 + state[7] ** 2 + state[8] ** 2)
     effort = 0.0
-    for k in range(4):
+    for k in range(action.shape[0]):
         effort += action[k] * action[k]
     finite = True
     for k in range(observation.shape[0]):
         if not math.isfinite(observation[k]):
             finite = False
-    terminated = (status != S.STATUS_OK or not finite or error > settings[SETTING_ARENA]
+    terminated = (status != S.STATUS_OK or not finite or not math.isfinite(error)
+                  or error > settings[SETTING_ARENA]
                   or tilt_cosine(state) < settings[SETTING_TILT_COSINE]
                   or aggregates[AGG_ON_GROUND] != 0.0 or aggregates[AGG_TOUCHDOWNS] != 0.0)
     if terminated:  # the termination's penalty, in place of the step's reward
-        return -weights[5], True, False
+        return -weights[5], True, False, current
     reward = (weights[0] - weights[1] * error - weights[2] * speed - weights[3] * rates
-              - weights[4] * effort)
-    return reward, False, steps >= settings[SETTING_MAX_STEPS]
+              - weights[4] * effort + weights[6] * (before - error))
+    radius = settings[SETTING_RADIUS]
+    if radius > 0.0 and error <= radius:  # reached: the next target is current
+        reward += weights[7]
+        current += 1
+        if current >= targets.shape[0]:
+            return reward, True, False, current
+    return reward, False, steps >= settings[SETTING_MAX_STEPS], current
 
 
 @jit
-def step_one(state: np.ndarray, action: np.ndarray, mode: int, params: np.ndarray,
-             gains: np.ndarray, memory: np.ndarray, air: np.ndarray, aggregates: np.ndarray,
-             substeps: int, dt: float, target: np.ndarray, quaternion: bool,
-             weights: np.ndarray, settings: np.ndarray, steps: int,
-             observation: np.ndarray) -> tuple[int, float, bool, bool]:
+def step_one(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode: int,
+             params: np.ndarray, gains: np.ndarray, memory: np.ndarray, air: np.ndarray,
+             aggregates: np.ndarray, sensing: np.ndarray, substeps: int, dt: float,
+             targets: np.ndarray, current: int, rings: np.ndarray, sizes: np.ndarray,
+             tops: np.ndarray, boxes: np.ndarray, quaternion: bool, weights: np.ndarray,
+             settings: np.ndarray, steps: int, observation: np.ndarray
+             ) -> tuple[int, float, bool, bool, int]:
     """One environment's step: ``action`` (clipped to [−1, 1] in place; NaN taken as 0) flown by
     :func:`fly_commanded`, then :func:`observe` and :func:`judge`; ``steps`` is the episode's
-    step count after this one.  Returns the status, reward, terminated and truncated."""
-    for k in range(4):
+    step count after this one, ``current`` the index of the current target.  Returns the
+    status, reward, terminated, truncated and the index of the current target after the
+    step."""
+    for k in range(ACTION_SIZE):
         value = action[k]
         action[k] = 0.0 if math.isnan(value) else min(max(value, -1.0), 1.0)
-    status = fly_commanded(state, action, mode, settings, params, gains, memory, air,
-                           aggregates, substeps, dt)
-    observe(state, target, action, quaternion, observation)
-    reward, terminated, truncated = judge(state, observation, action, aggregates, status,
-                                          steps, quaternion, weights, settings)
-    return status, reward, terminated, truncated
+    before = target_distance(state, targets, current)
+    status = fly_commanded(state, seen, action, mode, settings, params, gains, memory, air,
+                           aggregates, sensing, rings, sizes, tops, boxes, substeps, dt)
+    view = seen if settings[SETTING_SENSED] != 0.0 else state
+    observe(view, state, targets, current, action, quaternion, settings, rings, sizes, tops,
+            boxes, observation)
+    reward, terminated, truncated, after = judge(state, observation, action, aggregates,
+                                                 status, steps, targets, current, before,
+                                                 weights, settings)
+    if after != current and after < targets.shape[0]:  # the next target observed
+        observe(view, state, targets, after, action, quaternion, settings, rings, sizes, tops,
+                boxes, observation)
+    return status, reward, terminated, truncated, after
 
 
 @jit_parallel
-def step_many(states: np.ndarray, actions: np.ndarray, mode: int, params: np.ndarray,
-              gains: np.ndarray, memory: np.ndarray, air: np.ndarray, aggregates: np.ndarray,
-              substeps: int, dt: float, targets: np.ndarray, quaternion: bool,
-              weights: np.ndarray, settings: np.ndarray, steps: np.ndarray,
-              active: np.ndarray, observations: np.ndarray, status: np.ndarray,
-              rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> None:
+def step_many(states: np.ndarray, seen: np.ndarray, actions: np.ndarray, mode: int,
+              params: np.ndarray, gains: np.ndarray, memory: np.ndarray, air: np.ndarray,
+              aggregates: np.ndarray, sensing: np.ndarray, substeps: int, dt: float,
+              targets: np.ndarray, current: np.ndarray, rings: np.ndarray, sizes: np.ndarray,
+              tops: np.ndarray, boxes: np.ndarray, quaternion: bool, weights: np.ndarray,
+              settings: np.ndarray, steps: np.ndarray, active: np.ndarray,
+              observations: np.ndarray, status: np.ndarray, rewards: np.ndarray,
+              terminated: np.ndarray, truncated: np.ndarray) -> None:
     """:func:`step_one` for every environment j with ``active[j]`` (its step count
     ``steps[j]`` advanced first), over the cores: row j of each array is environment j's; an
     inactive one gets reward 0, not terminated, not truncated."""
     for j in numba.prange(states.shape[0]):
         if active[j]:
             steps[j] += 1
-            result = step_one(states[j], actions[j], mode, params[j], gains, memory[j],
-                              air[j], aggregates[j], substeps, dt, targets[j], quaternion,
-                              weights, settings, steps[j], observations[j])
+            result = step_one(states[j], seen[j], actions[j], mode, params[j], gains,
+                              memory[j], air[j], aggregates[j], sensing[j], substeps, dt,
+                              targets[j], current[j], rings[j], sizes[j], tops[j], boxes[j],
+                              quaternion, weights, settings, steps[j], observations[j])
             status[j] = result[0]
             rewards[j] = result[1]
             terminated[j] = result[2]
             truncated[j] = result[3]
+            current[j] = result[4]
         else:
             rewards[j] = 0.0
             terminated[j] = False

@@ -412,17 +412,26 @@ def first_contact(track: np.ndarray, rows: int, radius: float, rings: np.ndarray
     """The first row of ``track`` (``[x, y, altitude]``) at which a body of ``radius`` touches a
     hurdle's prism, and which hurdle: (row, hurdle), or (-1, -1)."""
     for row in range(rows):
-        x = track[row, 0]
-        y = track[row, 1]
-        altitude = track[row, 2]
-        for h in range(sizes.shape[0]):
-            if (boxes[h, 0] - x >= radius or x - boxes[h, 2] >= radius
-                    or boxes[h, 1] - y >= radius or y - boxes[h, 3] >= radius
-                    or altitude - tops[h] >= radius):
-                continue  # its box is a radius away or more: so is the prism
-            if body_distance(x, y, altitude, rings[h], sizes[h], tops[h]) < radius:
-                return row, h
+        hurdle = hurdle_touched(track[row, 0], track[row, 1], track[row, 2], radius, rings,
+                                sizes, tops, boxes)
+        if hurdle >= 0:
+            return row, hurdle
     return -1, -1
+
+
+@jit
+def hurdle_touched(x: float, y: float, altitude: float, radius: float, rings: np.ndarray,
+                   sizes: np.ndarray, tops: np.ndarray, boxes: np.ndarray) -> int:
+    """The first hurdle whose prism a body of ``radius`` at ``[x, y, altitude]`` touches, or
+    -1."""
+    for h in range(sizes.shape[0]):
+        if (boxes[h, 0] - x >= radius or x - boxes[h, 2] >= radius
+                or boxes[h, 1] - y >= radius or y - boxes[h, 3] >= radius
+                or altitude - tops[h] >= radius):
+            continue  # its box is a radius away or more: so is the prism
+        if body_distance(x, y, altitude, rings[h], sizes[h], tops[h]) < radius:
+            return h
+    return -1
 
 
 def _ticks(sensing: bool) -> Callable[..., None]:

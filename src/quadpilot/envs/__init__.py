@@ -1,9 +1,12 @@
 """Gymnasium environments on the compiled kernel (extra ``quadpilot[gym]``).
 
-Importing this package registers the environments' ids with Gymnasium:
+Importing this package registers the environments' ids with Gymnasium, each with a native
+vector environment for ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``:
 
-- ``quadpilot/Hover-v0``: reach and hold a point (:mod:`quadpilot.envs.hover`), with a native
-  vector environment for ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``.
+- ``quadpilot/Hover-v0``: reach and hold a point (:mod:`quadpilot.envs.hover`);
+- ``quadpilot/Waypoints-v0``: visit a sequence of waypoints (:mod:`quadpilot.envs.waypoints`);
+- ``quadpilot/Hurdles-v0``: reach a goal past hurdles seen by a horizontal range sensor
+  (:mod:`quadpilot.envs.hurdles`).
 
 ``import quadpilot`` never imports this package (nor Gymnasium).
 """
@@ -16,12 +19,17 @@ except ImportError as error:  # pragma: no cover - the message is the point
     raise ImportError("quadpilot.envs needs Gymnasium: pip install 'quadpilot[gym]'") from error
 
 from quadpilot.envs.hover import DEFAULT_REWARD, HoverEnv, HoverVectorEnv
+from quadpilot.envs.hurdles import HurdlesEnv, HurdlesVectorEnv
+from quadpilot.envs.waypoints import WaypointsEnv, WaypointsVectorEnv
 
-__all__ = ["DEFAULT_REWARD", "HoverEnv", "HoverVectorEnv"]
+__all__ = ["DEFAULT_REWARD", "HoverEnv", "HoverVectorEnv", "HurdlesEnv", "HurdlesVectorEnv",
+           "WaypointsEnv", "WaypointsVectorEnv"]
 
-if "quadpilot/Hover-v0" not in gymnasium.registry:
-    gymnasium.register(
-        id="quadpilot/Hover-v0",
-        entry_point="quadpilot.envs.hover:HoverEnv",
-        vector_entry_point="quadpilot.envs.hover:HoverVectorEnv",
-    )
+for _name, _module, _single, _vector in (
+        ("Hover-v0", "hover", "HoverEnv", "HoverVectorEnv"),
+        ("Waypoints-v0", "waypoints", "WaypointsEnv", "WaypointsVectorEnv"),
+        ("Hurdles-v0", "hurdles", "HurdlesEnv", "HurdlesVectorEnv")):
+    if f"quadpilot/{_name}" not in gymnasium.registry:
+        gymnasium.register(id=f"quadpilot/{_name}",
+                           entry_point=f"quadpilot.envs.{_module}:{_single}",
+                           vector_entry_point=f"quadpilot.envs.{_module}:{_vector}")
