@@ -1,28 +1,31 @@
 """Env-steps per second of ``quadpilot/Hover-v0`` at 100 Hz control (10 physics steps of 1 ms
 each), for one environment through ``gymnasium.make`` and for the native vector environment at
-N = 1024 through ``gymnasium.make_vec``, in one run:
+N = 1024 through ``gymnasium.make_vec``, in one run; then the same for ``Waypoints-v0`` and
+``Hurdles-v0`` (16 range beams against 3 hurdles), and for Hover observed through the typical
+sensors and the EKF:
 
-    python benchmarks/bench_envs.py [--seconds S] [--envs N]
+    python benchmarks/bench_envs.py [--seconds S] [--envs N] [--hover-only]
 
-Random actions (drawn before timing); episodes end and reset as they come.  Targets (issue 16):
-single ≥ 20 000 env-steps/s, vector ≥ 200 000 on a two-core machine; gym-pybullet-drones was
-measured here at about 1 000.
+Random actions (drawn before timing); episodes end and reset as they come.  Targets (issue 16,
+for Hover): single ≥ 20 000 env-steps/s, vector ≥ 200 000 on a two-core machine;
+gym-pybullet-drones was measured here at about 1 000.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 
 
-def single(seconds: float) -> float:
+def single(seconds: float, name: str = "quadpilot/Hover-v0", **options: Any) -> float:
     import gymnasium
 
     import quadpilot.envs  # noqa: F401  (registers the ids)
 
-    env = gymnasium.make("quadpilot/Hover-v0")
+    env = gymnasium.make(name, **options)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-0.05, 0.05, (4096, 4))
     for action in actions[:100]:  # compiled and warm
@@ -38,13 +41,14 @@ def single(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def vector(seconds: float, count: int) -> float:
+def vector(seconds: float, count: int, name: str = "quadpilot/Hover-v0", **options: Any
+           ) -> float:
     import gymnasium
 
     import quadpilot.envs  # noqa: F401
 
-    envs = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=count,
-                              vectorization_mode="vector_entry_point")
+    envs = gymnasium.make_vec(name, num_envs=count, vectorization_mode="vector_entry_point",
+                              **options)
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-0.05, 0.05, (64, count, 4))
     for batch in actions[:5]:
@@ -62,6 +66,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="timing per measurement, s")
     parser.add_argument("--envs", type=int, default=1024, help="vector environments")
+    parser.add_argument("--hover-only", action="store_true", help="Hover-v0 alone")
     args = parser.parse_args()
     one = single(args.seconds)
     many = vector(args.seconds, args.envs)
@@ -70,6 +75,16 @@ def main() -> None:
     print(f"vector env, N = {args.envs} (make_vec):    {many:12,.0f} env-steps/s  "
           f"(target 200 000)")
     print(f"vector / single:                      {many / one:12.1f}×")
+    if args.hover_only:
+        return
+    print()
+    print(f"{'':31s}{'single':>12s}  {'vector N = ' + str(args.envs):>16s}  (env-steps/s)")
+    for label, name, options in (
+            ("Waypoints-v0", "quadpilot/Waypoints-v0", {}),
+            ("Hurdles-v0 (16 beams)", "quadpilot/Hurdles-v0", {}),
+            ("Hover-v0, typical sensors + EKF", "quadpilot/Hover-v0", {"sensors": "typical"})):
+        print(f"{label:31s}{single(args.seconds, name, **options):12,.0f}  "
+              f"{vector(args.seconds, args.envs, name, **options):16,.0f}")
 
 
 if __name__ == "__main__":

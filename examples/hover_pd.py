@@ -19,7 +19,7 @@ import gymnasium
 import numpy as np
 
 import quadpilot.envs  # noqa: F401  (registers the ids)
-from quadpilot.envs import HoverEnv
+from quadpilot.envs import QuadpilotEnv
 
 POSITION_GAIN = 1.0  # 1/s²
 VELOCITY_GAIN = 1.5  # 1/s
@@ -28,8 +28,10 @@ RATE_GAIN = 10.0  # 1/s
 MAX_TILT = 0.35  # rad
 
 
-def pd_policy(env: HoverEnv, gravity: float = 9.80665) -> Callable[[np.ndarray], np.ndarray]:
-    """The policy for ``env`` (observation with the rotation-matrix attitude)."""
+def pd_policy(env: QuadpilotEnv, gravity: float = 9.80665
+              ) -> Callable[[np.ndarray], np.ndarray]:
+    """The policy for ``env`` (any of the ids: the observation begins with the error to the
+    current target; the rotation-matrix attitude)."""
     vehicle = env.vehicle
     mass = vehicle.mass
     ixx, iyy, izz = vehicle.inertia

@@ -20,6 +20,7 @@ import quadpilot as qp  # noqa: E402
 import quadpilot.envs  # noqa: E402
 from quadpilot.core import params as P  # noqa: E402
 from quadpilot.envs import HoverEnv, HoverVectorEnv  # noqa: E402
+from quadpilot.scenario import Hurdle  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -170,43 +171,52 @@ def test_the_same_seed_gives_the_same_episode() -> None:
     assert not np.array_equal(episode(3), episode(4))
 
 
-@pytest.mark.parametrize("action", ["rotor_speeds", "thrust_rates", "attitude"])
-def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions(action: str) -> None:
-    count, steps = 6, 120
-    options: dict[str, Any] = dict(
-        action=action, controller=qp.Controller.preset("pid") if action == "attitude" else None,
-        episode_time=0.4, max_tilt=0.6, randomize={"mass": 0.2, "wind_speed": 3.0},
-        environment=qp.Environment(wind=qp.Wind(turbulence="moderate")))
-    vector = gymnasium.make_vec("quadpilot/Hover-v0", num_envs=count,
-                                vectorization_mode="vector_entry_point", **options)
-    assert isinstance(vector.unwrapped, HoverVectorEnv)
-    actions = np.random.default_rng(7).uniform(-0.6, 0.6, (steps, count, 4))
+def assert_vector_equals_single(name: str, options: dict[str, Any], count: int, steps: int,
+                                scale: float) -> int:
+    """That ``count`` environments of ``name`` in its vector env equal single ones stepped with
+    the same seeds and random actions (of at most ``scale``), observation for observation, bit
+    for bit, across episode ends; returns the episodes that ended."""
+    vector = gymnasium.make_vec(name, num_envs=count, vectorization_mode="vector_entry_point",
+                                **options)
+    assert isinstance(vector.unwrapped, quadpilot.envs.QuadpilotVectorEnv)
+    actions = np.random.default_rng(7).uniform(-scale, scale, (steps, count, 4))
     observations, _ = vector.reset(seed=10)
-    got: list[tuple[Any, ...]] = [(observations, None, None, None)]
+    got: list[tuple[Any, ...]] = [(observations, None, None, None, None)]
     for batch in actions:
-        observation, reward, terminated, truncated, _ = vector.step(batch)
-        got.append((observation, reward, terminated, truncated))
+        observation, reward, terminated, truncated, infos = vector.step(batch)
+        got.append((observation, reward, terminated, truncated, infos["status"]))
 
     ended = 0
     for i in range(count):
-        env = HoverEnv(**options)
+        env = gymnasium.make(name, **options).unwrapped
         observation, _ = env.reset(seed=10 + i)
         assert np.array_equal(got[0][0][i], observation)
         done = False
         for k, batch in enumerate(actions, start=1):
-            vector_observation, vector_reward, vector_terminated, vector_truncated = (
+            vector_observation, vector_reward, vector_terminated, vector_truncated, status = (
                 part[i] for part in got[k])
             if done:  # the vector env resets on the step after the end, ignoring the action
                 observation, _ = env.reset()
                 assert vector_reward == 0.0 and not vector_terminated and not vector_truncated
                 done = False
             else:
-                observation, reward, terminated, truncated, _ = env.step(batch[i])
-                assert (vector_reward, vector_terminated, vector_truncated) == (
-                    reward, terminated, truncated)
+                observation, reward, terminated, truncated, info = env.step(batch[i])
+                assert (vector_reward, vector_terminated, vector_truncated, status) == (
+                    reward, terminated, truncated, info["status"])
                 done = terminated or truncated
                 ended += done
             assert np.array_equal(vector_observation, observation)
+    return ended
+
+
+@pytest.mark.parametrize("action", ["rotor_speeds", "thrust_rates", "attitude"])
+def test_the_vector_env_equals_single_envs_with_the_same_seeds_and_actions(action: str) -> None:
+    count = 6
+    options: dict[str, Any] = dict(
+        action=action, controller=qp.Controller.preset("pid") if action == "attitude" else None,
+        episode_time=0.4, max_tilt=0.6, randomize={"mass": 0.2, "wind_speed": 3.0},
+        environment=qp.Environment(wind=qp.Wind(turbulence="moderate")))
+    ended = assert_vector_equals_single("quadpilot/Hover-v0", options, count, 120, 0.6)
     assert ended >= count  # every env ended at least one episode (truncated at 0.4 s at least)
 
 
@@ -333,3 +343,251 @@ def test_importing_quadpilot_does_not_import_gymnasium() -> None:
     assert result.stdout.strip() == "False"
     assert "quadpilot/Hover-v0" in gymnasium.registry
     assert quadpilot.envs.HoverEnv is HoverEnv
+
+
+# ---------------------------------------------------------------- Waypoints-v0 and Hurdles-v0
+
+def _pd_policy(env: Any) -> Any:
+    return runpy.run_path(str(EXAMPLES / "hover_pd.py"))["pd_policy"](env)
+
+
+@pytest.mark.parametrize(("name", "options"), [
+    ("quadpilot/Waypoints-v0", {}), ("quadpilot/Waypoints-v0", {"attitude": "quaternion"}),
+    ("quadpilot/Hurdles-v0", {}), ("quadpilot/Hurdles-v0", {"action": "thrust_rates"}),
+    ("quadpilot/Hover-v0", {"sensors": "typical"})])
+def test_every_env_passes_gymnasiums_env_checker(name: str, options: dict[str, Any]) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(name, **options)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*Box observation space m.*infinity")
+        check_env(env.unwrapped, skip_render_check=True)
+    base = 22 if options.get("attitude") != "quaternion" else 17
+    extra = {"quadpilot/Waypoints-v0": 2 * 3, "quadpilot/Hurdles-v0": 16,
+             "quadpilot/Hover-v0": 0}[name]
+    assert env.observation_space.shape == (base + extra,)
+
+
+def test_the_vector_waypoints_and_hurdles_envs_equal_single_ones() -> None:
+    options: dict[str, Any] = dict(episode_time=1.0, randomize={"mass": 0.1},
+                                   sensors=qp.Sensors(preset="typical"))
+    assert assert_vector_equals_single("quadpilot/Waypoints-v0", options, 4, 150, 0.3) >= 4
+    # hurdles drawn anew every episode, near the vehicle
+    options = dict(episode_time=1.5, radius=2.0, start=(0.0, 0.0, 5.0), goal=(4.0, 0.0, 5.0),
+                   hurdle_count=6, between=(0.0, 1.0), hurdle_spread=2.5, keep_clear=1.3)
+    assert assert_vector_equals_single("quadpilot/Hurdles-v0", options, 4, 300, 0.5) >= 4
+
+
+def test_the_waypoints_are_visited_in_order_and_the_last_ends_the_episode_a_success() -> None:
+    waypoints = [(3.0, 0.0, 10.0), (3.0, 3.0, 11.0), (0.0, 3.0, 10.0)]
+    env = gymnasium.make("quadpilot/Waypoints-v0", waypoints=waypoints, start_spread=0.0,
+                         start_yaw=0.0).unwrapped
+    policy = _pd_policy(env)
+    observation, info = env.reset(seed=0)
+    assert np.array_equal(env.targets, waypoints) and info["targets_reached"] == 0
+    reached, rewards = [], []
+    # the progress term telescopes: per waypoint, its distance when it became current less its
+    # distance when reached, of the true position
+    position = env._world.states[0][:3] * (1.0, 1.0, -1.0)
+    progress = float(np.linalg.norm(np.subtract(waypoints[0], position)))
+    terminated = truncated = False
+    while not (terminated or truncated):
+        current = info["targets_reached"]
+        # the next targets follow the current one, relative to the vehicle (the last repeated)
+        for ahead in (1, 2):
+            later = waypoints[min(current + ahead, 2)]
+            shown = observation[19 + 3 * ahead:22 + 3 * ahead] - observation[0:3]
+            assert np.allclose(shown, np.subtract(later, waypoints[current]), atol=1e-9)
+        observation, reward, terminated, truncated, info = env.step(policy(observation))
+        rewards.append(reward)
+        if info["targets_reached"] > current:
+            position = env._world.states[0][:3] * (1.0, 1.0, -1.0)
+            distance = float(np.linalg.norm(np.subtract(waypoints[current], position)))
+            assert distance <= 0.5
+            progress -= distance
+            if current < 2:
+                progress += float(np.linalg.norm(np.subtract(waypoints[current + 1], position)))
+            reached.append(current)
+    assert terminated and not truncated and info["is_success"] and info["status"] == 0
+    assert reached == [0, 1, 2]
+    # the last step paid the waypoint bonus, not the termination's penalty
+    assert rewards[-1] > 9.0
+    # the return: 10 per metre of progress, 10 per waypoint, less the small rate and action
+    # terms (0.01 each per rad/s and per unit², about 1 in all here)
+    assert 10.0 * progress + 30.0 - 3.0 < sum(rewards) < 10.0 * progress + 30.0
+    # the final step's observation still points at the last waypoint, within the radius
+    assert np.linalg.norm(observation[0:3]) <= 0.5 + 0.05
+
+
+def test_drawn_waypoints_keep_their_spacing_and_climb_and_follow_the_seed() -> None:
+    env = gymnasium.make("quadpilot/Waypoints-v0", waypoint_count=6, spacing=(2.0, 4.0),
+                         climb=1.0).unwrapped
+    routes = []
+    for seed in (1, 2, 1):
+        env.reset(seed=seed)
+        route = np.vstack([[0.0, 0.0, 10.0], env.targets])
+        gaps = np.linalg.norm(np.diff(route, axis=0), axis=1)
+        assert np.all((gaps >= 2.0 - 1e-9) & (gaps <= 4.0 + 1e-9))
+        assert np.all(np.abs(np.diff(route[:, 2])) <= 1.0 + 1e-9)
+        routes.append(route)
+    assert np.array_equal(routes[0], routes[2]) and not np.array_equal(routes[0], routes[1])
+
+
+def _ray_reference(x: float, y: float, angle: float, reach: float, hurdles: list[Any],
+                   altitude: float) -> float:
+    """The distance along a horizontal ray to the nearest hurdle it meets, by shapely."""
+    import shapely
+
+    origin = shapely.Point(x, y)
+    ray = shapely.LineString([(x, y), (x + reach * math.cos(angle),
+                                       y + reach * math.sin(angle))])
+    best = reach
+    for hurdle in hurdles:
+        if hurdle.height is not None and altitude >= hurdle.height:
+            continue
+        met = ray.intersection(hurdle.polygon().exterior)
+        if not met.is_empty:
+            best = min(best, origin.distance(met))
+    return best
+
+
+def test_the_range_sensor_reads_the_distance_to_the_hurdles_as_shapely_does() -> None:
+    hurdles = [Hurdle(vertices=[(3.0, -1.0), (4.0, -1.0), (4.0, 1.0), (3.0, 1.0)]),  # north
+               # concave: an L to the south, seen into its notch
+               Hurdle(vertices=[(-6.0, -3.0), (-3.0, -3.0), (-3.0, -2.0), (-5.0, -2.0),
+                                   (-5.0, 3.0), (-6.0, 3.0)]),
+               Hurdle(vertices=[(-1.0, -5.0), (1.0, -5.0), (1.0, -4.0), (-1.0, -4.0)],
+                         height=3.0),  # west, below the vehicle: not seen
+               Hurdle(vertices=[(2.0, 3.0), (3.0, 4.0), (2.0, 5.0)], height=8.0)]  # north-east
+    env = gymnasium.make("quadpilot/Hurdles-v0", hurdles=hurdles, start=(0.0, 0.0, 5.0),
+                         goal=(0.0, 0.0, 5.0), start_spread=1.0, start_yaw=math.pi,
+                         range_beams=24, range_max=7.0).unwrapped
+    unseen_west = 0
+    for seed in range(12):
+        observation, _ = env.reset(seed=seed)
+        state = env._world.states[0]
+        rotation = observation[6:15].reshape(3, 3)
+        heading = math.atan2(rotation[1, 0], rotation[0, 0])
+        x, y, altitude = state[0], state[1], -state[2]
+        readings = observation[22:]
+        for k, reading in enumerate(readings):
+            # headings clockwise from north: x north, y east, as the kernel's frames are
+            reference = _ray_reference(x, y, heading + 2.0 * math.pi * k / 24, 7.0, hurdles,
+                                       altitude)
+            assert reading == pytest.approx(reference, abs=1e-9)
+        west = round((-math.pi / 2 - heading) / (2 * math.pi / 24)) % 24
+        unseen_west += readings[west] == 7.0  # the low hurdle 4 m west is not seen
+    assert unseen_west == 12
+    # beam 0 looks straight ahead: north to the wall 3 m away
+    env = gymnasium.make("quadpilot/Hurdles-v0", hurdles=hurdles[:1], start=(0.0, 0.0, 5.0),
+                         goal=(0.0, 0.0, 5.0), start_spread=0.0, start_yaw=0.0).unwrapped
+    observation, _ = env.reset(seed=0)
+    assert observation[22] == pytest.approx(3.0) and observation[22 + 4] == 8.0  # east: none
+
+
+def test_flying_into_a_hurdle_ends_the_episode_and_one_below_is_flown_over() -> None:
+    wall = [(5.0, -3.0), (6.0, -3.0), (6.0, 3.0), (5.0, 3.0)]
+    for height, crashed in ((None, True), (3.0, False)):
+        env = gymnasium.make("quadpilot/Hurdles-v0", hurdles=[{"vertices": wall,
+                                                               "height": height}],
+                             start_spread=0.0, start_yaw=0.0).unwrapped
+        policy = _pd_policy(env)
+        observation, info = env.reset(seed=0)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            observation, reward, terminated, truncated, info = env.step(policy(observation))
+        state = env._world.states[0]
+        if crashed:  # the body touched the wall's face: the kernel's contact, not a guess
+            assert terminated and info["status"] == 4 and reward == -100.0
+            assert 5.0 - env.vehicle.contact_radius <= state[0] < 5.0
+            assert not info["is_success"]
+        else:
+            assert terminated and info["is_success"] and info["status"] == 0
+
+
+def test_drawn_hurdles_keep_clear_of_the_start_and_the_goal() -> None:
+    import shapely
+
+    env = gymnasium.make("quadpilot/Hurdles-v0", hurdle_count=8, keep_clear=1.5).unwrapped
+    world = env._world
+    layouts = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        placed = 0
+        for ring, size in zip(world.rings[0], world.sizes[0], strict=True):
+            if size == 0:
+                continue  # no room found in its tries: left out
+            footprint = shapely.Polygon(ring[: size - 1])
+            assert footprint.distance(shapely.Point(0.0, 0.0)) > 1.5
+            assert footprint.distance(shapely.Point(12.0, 0.0)) > 1.5
+            sides = np.linalg.norm(np.diff(ring[:3], axis=0), axis=1)
+            assert np.all((sides >= 0.5 - 1e-9) & (sides <= 2.0 + 1e-9))
+            placed += 1
+        assert placed >= 4
+        layouts.append(world.rings[0].copy())
+    assert not np.array_equal(layouts[0], layouts[1])
+
+
+def test_observing_through_ideal_sensors_and_the_ekf_sees_the_truth() -> None:
+    # noiseless sensors: the EKF's estimate is the truth to rounding; the rewards (of the truth)
+    # are the same bit for bit, the flight being open loop in the rotor speeds
+    actions = np.random.default_rng(3).uniform(-0.1, 0.1, (200, 4))
+    truth = HoverEnv()
+    sensed = HoverEnv(sensors="ideal", estimator="ekf")
+    observed = [truth.reset(seed=5)[0]], [sensed.reset(seed=5)[0]]
+    for action in actions:
+        for env, kept in zip((truth, sensed), observed, strict=True):
+            observation, reward, *_ = env.step(action)
+            kept.append(np.append(observation, reward))
+    plain, estimated = (np.array(kept[1:]) for kept in observed)
+    assert np.array_equal(plain[:, -1], estimated[:, -1])
+    assert np.allclose(plain[:, :15], estimated[:, :15], atol=1e-6)  # position to attitude
+    # the rates are the gyro's: its sample is the mean rate over its 1 ms, off the rate at its
+    # end by about half a millisecond of the angular acceleration
+    acceleration = np.abs(np.diff(plain[:, 15:18], axis=0)).max() / truth.control_period
+    assert 0.0 < np.abs(plain[:, 15:18] - estimated[:, 15:18]).max() <= (
+        2.0 * 0.5 * 0.001 * acceleration)
+    assert np.array_equal(plain[:, 18:], estimated[:, 18:])
+
+
+def test_noisy_sensors_put_their_noise_in_the_observation_not_in_the_reward() -> None:
+    actions = np.random.default_rng(3).uniform(-0.05, 0.05, (300, 4))
+
+    def episode(env: Any, seed: int) -> np.ndarray:
+        rows = [np.append(env.reset(seed=seed)[0], 0.0)]
+        rows += [np.append(*env.step(action)[:2]) for action in actions]
+        return np.array(rows)
+
+    plain = episode(HoverEnv(), 5)
+    noisy = episode(HoverEnv(sensors="typical"), 5)
+    assert np.array_equal(plain[:, -1], noisy[:, -1])  # the reward judges the truth
+    # the position estimate is off by GPS-sized errors: centimetres to metres, not zero
+    off = np.sqrt(np.mean((plain[1:, 0:3] - noisy[1:, 0:3]) ** 2))
+    assert 0.02 < off < 3.0
+    assert np.array_equal(noisy, episode(HoverEnv(sensors="typical"), 5))  # seeded
+    assert not np.array_equal(noisy, episode(HoverEnv(sensors="typical"), 6))
+
+
+def test_the_tasks_bad_options_are_refused_in_one_line() -> None:
+    cases: list[tuple[str, dict[str, Any], str]] = [
+        ("Waypoints-v0", {"waypoints": []}, "at least one waypoint"),
+        ("Waypoints-v0", {"waypoints": [(1.0, 0.0, -2.0)]}, r"waypoints\[0\] must be three"),
+        ("Waypoints-v0", {"waypoints": [(1.0, 0.0, 10.0), (30.0, 0.0, 10.0)]},
+         r"waypoints\[1\] is 29 m from the one before"),
+        ("Waypoints-v0", {"spacing": (5.0, 2.0)}, "shortest, longest"),
+        ("Waypoints-v0", {"lookahead": -1}, "lookahead"),
+        ("Waypoints-v0", {"target": (0.0, 0.0, 1.0)}, "Waypoints-v0 has no option 'target'"),
+        ("Hurdles-v0", {"hurdles": [{"vertices": [(-1, -1), (1, -1), (1, 1), (-1, 1)]}]},
+         r"hurdles\[0\] comes within .* of the start"),
+        ("Hurdles-v0", {"hurdles": [{"vertices": [(0, 5), (1, 6), (0, 6), (1, 5)]}]},
+         r"hurdles\[0\]\.vertices: .*not simple"),
+        ("Hurdles-v0", {"range_beams": -1}, "range_beams"),
+        ("Hurdles-v0", {"between": (0.2, 1.5)}, "between"),
+        ("Hurdles-v0", {"keep_clear": 0.1}, "keep_clear"),
+        ("Hover-v0", {"sensors": "perfect"}, "sensors"),
+        ("Hover-v0", {"sensors": "typical", "dt": 0.02, "control_rate": 50.0}, "rate"),
+    ]
+    for name, options, message in cases:
+        with pytest.raises(ValueError, match=message) as raised:
+            gymnasium.make(f"quadpilot/{name}", **options)
+        assert "\n" not in str(raised.value)

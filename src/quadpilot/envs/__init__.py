@@ -18,12 +18,13 @@ try:
 except ImportError as error:  # pragma: no cover - the message is the point
     raise ImportError("quadpilot.envs needs Gymnasium: pip install 'quadpilot[gym]'") from error
 
+from quadpilot.envs._base import QuadpilotEnv, QuadpilotVectorEnv
 from quadpilot.envs.hover import DEFAULT_REWARD, HoverEnv, HoverVectorEnv
 from quadpilot.envs.hurdles import HurdlesEnv, HurdlesVectorEnv
 from quadpilot.envs.waypoints import WaypointsEnv, WaypointsVectorEnv
 
 __all__ = ["DEFAULT_REWARD", "HoverEnv", "HoverVectorEnv", "HurdlesEnv", "HurdlesVectorEnv",
-           "WaypointsEnv", "WaypointsVectorEnv"]
+           "QuadpilotEnv", "QuadpilotVectorEnv", "WaypointsEnv", "WaypointsVectorEnv"]
 
 for _name, _module, _single, _vector in (
         ("Hover-v0", "hover", "HoverEnv", "HoverVectorEnv"),

@@ -2,13 +2,13 @@
 the compiled kernel.
 
 The vehicle starts at rest and level within ``start_spread`` metres (per axis) of ``start``;
-the goal is ``goal``.  The hurdles are the given ``hurdles`` (:class:`~quadpilot.Hurdle`\\ s or
-their mappings: a polygon and an optional height, as in a scenario), or, without them,
-``hurdle_count`` sky-tall rectangles drawn afresh every episode: sides drawn uniformly within
-``hurdle_size`` m, turned by an angle drawn uniformly, centred a fraction drawn from
-``between`` of the way from start to goal and up to ``hurdle_spread`` m to either side of that
-line; one that would come within ``keep_clear`` m of the start or the goal is drawn again (20
-tries, then left out).
+the goal is ``goal``.  The hurdles are the given ``hurdles`` (each a
+:class:`~quadpilot.scenario.Hurdle` or its mapping: a polygon and an optional height, as in a
+scenario), or, without them, ``hurdle_count`` sky-tall rectangles drawn afresh every episode:
+sides drawn uniformly within ``hurdle_size`` m, turned by an angle drawn uniformly, centred a
+fraction drawn from ``between`` of the way from start to goal and up to ``hurdle_spread`` m to
+either side of that line; one that would come within ``keep_clear`` m of the start or the goal
+is drawn again (20 tries, then left out).
 
 The observation is Hover's (the error to the goal first) followed by ``range_beams`` readings
 of a horizontal range sensor of reach ``range_max`` m, beam k pointing at the heading plus
@@ -173,11 +173,11 @@ class HurdlesTask(Task):
 
 
 _OPTIONS_DOC = f"""Options (all keyword): ``start`` ([0, 0, 5] m), ``goal`` ([12, 0, 5] m),
-    ``hurdles`` (a list of :class:`~quadpilot.Hurdle` or mappings; default None: drawn per
-    episode), ``hurdle_count`` (3), ``hurdle_size`` ([0.5, 2] m), ``between`` ([0.3, 0.7]),
-    ``hurdle_spread`` (3 m), ``keep_clear`` (1.5 m), ``radius`` (0.5 m), ``range_beams`` (16),
-    ``range_max`` (8 m), and {COMMON_OPTIONS_DOC}  Here ``start_spread`` is 0.5 m,
-    ``episode_time`` 20 s and ``arena`` 20 m by default."""
+    ``hurdles`` (a list of :class:`~quadpilot.scenario.Hurdle` or mappings; default None:
+    drawn per episode), ``hurdle_count`` (3), ``hurdle_size`` ([0.5, 2] m), ``between``
+    ([0.3, 0.7]), ``hurdle_spread`` (3 m), ``keep_clear`` (1.5 m), ``radius`` (0.5 m),
+    ``range_beams`` (16), ``range_max`` (8 m), and {COMMON_OPTIONS_DOC}  Here
+    ``start_spread`` is 0.5 m, ``episode_time`` 20 s and ``arena`` 20 m by default."""
 
 DEFAULTS = {"start_spread": 0.5, "episode_time": 20.0, "arena": 20.0}
 
