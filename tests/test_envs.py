@@ -18,6 +18,7 @@ gymnasium = pytest.importorskip("gymnasium")
 
 import quadpilot as qp  # noqa: E402
 import quadpilot.envs  # noqa: E402
+from quadpilot.core import envstep  # noqa: E402
 from quadpilot.core import params as P  # noqa: E402
 from quadpilot.envs import HoverEnv, HoverVectorEnv  # noqa: E402
 from quadpilot.scenario import Hurdle  # noqa: E402
@@ -328,7 +329,7 @@ def test_bad_options_are_refused() -> None:
         HoverEnv(target=(1.0, 2.0))
     with pytest.raises(ValueError, match="must exceed start_spread"):
         HoverEnv(target=(0.0, 0.0, 0.5))
-    with pytest.raises(ValueError, match="must be finite"):
+    with pytest.raises(ValueError, match="must be a finite number"):
         HoverEnv(reward={"alive": float("nan")})
     with pytest.raises(ValueError, match="inside the arena"):
         HoverEnv(start_spread=6.0, target=(0.0, 0.0, 20.0))
@@ -386,10 +387,6 @@ def test_the_waypoints_are_visited_in_order_and_the_last_ends_the_episode_a_succ
     observation, info = env.reset(seed=0)
     assert np.array_equal(env.targets, waypoints) and info["targets_reached"] == 0
     reached, rewards = [], []
-    # the progress term telescopes: per waypoint, its distance when it became current less its
-    # distance when reached, of the true position
-    position = env._world.states[0][:3] * (1.0, 1.0, -1.0)
-    progress = float(np.linalg.norm(np.subtract(waypoints[0], position)))
     terminated = truncated = False
     while not (terminated or truncated):
         current = info["targets_reached"]
@@ -401,22 +398,35 @@ def test_the_waypoints_are_visited_in_order_and_the_last_ends_the_episode_a_succ
         observation, reward, terminated, truncated, info = env.step(policy(observation))
         rewards.append(reward)
         if info["targets_reached"] > current:
-            position = env._world.states[0][:3] * (1.0, 1.0, -1.0)
-            distance = float(np.linalg.norm(np.subtract(waypoints[current], position)))
-            assert distance <= 0.5
-            progress -= distance
-            if current < 2:
-                progress += float(np.linalg.norm(np.subtract(waypoints[current + 1], position)))
             reached.append(current)
     assert terminated and not truncated and info["is_success"] and info["status"] == 0
     assert reached == [0, 1, 2]
     # the last step paid the waypoint bonus, not the termination's penalty
     assert rewards[-1] > 9.0
-    # the return: 10 per metre of progress, 10 per waypoint, less the small rate and action
-    # terms (0.01 each per rad/s and per unit², about 1 in all here)
+    # the return: 10 per metre of the route flown (3 + √10 + √10 m from the start, less the
+    # final distance to the last waypoint, wherever the waypoints were entered), 10 per
+    # waypoint, less the small rate and action terms (0.01 each per rad/s and per unit²)
+    final = float(np.linalg.norm(observation[0:3]))
+    progress = 3.0 + 2.0 * math.sqrt(10.0) - final
     assert 10.0 * progress + 30.0 - 3.0 < sum(rewards) < 10.0 * progress + 30.0
     # the final step's observation still points at the last waypoint, within the radius
     assert np.linalg.norm(observation[0:3]) <= 0.5 + 0.05
+
+
+def test_a_waypoint_passed_between_two_control_steps_is_reached() -> None:
+    # falling from rest past a waypoint 1 m down at about 4.4 m/s: 4.4 cm a physics step and
+    # 44 cm a control step, through a sphere 6 cm across
+    env = gymnasium.make("quadpilot/Waypoints-v0", waypoints=[(0.0, 0.0, 9.0), (0.0, 0.0, 2.0)],
+                         radius=0.03, start_spread=0.0, start_yaw=0.0).unwrapped
+    env.reset(seed=0)
+    distances, reached = [], 0
+    while not reached:
+        observation, _, terminated, _, info = env.step(-np.ones(4))
+        reached = info["targets_reached"]
+        if not reached:
+            distances.append(float(np.linalg.norm(observation[0:3])))
+        assert not terminated
+    assert min(distances) > 0.03  # never within it at a control step
 
 
 def test_drawn_waypoints_keep_their_spacing_and_climb_and_follow_the_seed() -> None:
@@ -478,6 +488,22 @@ def test_the_range_sensor_reads_the_distance_to_the_hurdles_as_shapely_does() ->
         west = round((-math.pi / 2 - heading) / (2 * math.pi / 24)) % 24
         unseen_west += readings[west] == 7.0  # the low hurdle 4 m west is not seen
     assert unseen_west == 12
+    # a beam through a corner meets it, not the far side (the corner of a square turned 0.3
+    # rad, whose two sides' ends the beam meets only to rounding)
+    square = [(5.0 + 1.0 * math.cos(0.3 + a) * math.sqrt(2.0),
+               1.0 + 1.0 * math.sin(0.3 + a) * math.sqrt(2.0))
+              for a in (math.pi * (2 * k + 1) / 4 for k in range(4))]
+    rings = np.array([[*square, square[0]]], dtype=np.float64)
+    boxes = np.array([[*rings[0].min(axis=0), *rings[0].max(axis=0)]])
+    origin = np.array([-2.698, -2.884])
+    for corner in square:
+        gap = np.subtract(corner, origin)
+        reach = float(np.linalg.norm(gap))
+        reading = envstep.beam_range(origin[0], origin[1], gap[0] / reach, gap[1] / reach, 1.0,
+                                     20.0, rings, np.array([5]), np.array([math.inf]), boxes)
+        shapely_reading = _ray_reference(*origin, math.atan2(gap[1], gap[0]), 20.0,
+                                         [Hurdle(vertices=square)], 1.0)
+        assert reading == pytest.approx(shapely_reading, abs=1e-6)
     # beam 0 looks straight ahead: north to the wall 3 m away
     env = gymnasium.make("quadpilot/Hurdles-v0", hurdles=hurdles[:1], start=(0.0, 0.0, 5.0),
                          goal=(0.0, 0.0, 5.0), start_spread=0.0, start_yaw=0.0).unwrapped
@@ -574,7 +600,7 @@ def test_the_tasks_bad_options_are_refused_in_one_line() -> None:
         ("Waypoints-v0", {"waypoints": [(1.0, 0.0, -2.0)]}, r"waypoints\[0\] must be three"),
         ("Waypoints-v0", {"waypoints": [(1.0, 0.0, 10.0), (30.0, 0.0, 10.0)]},
          r"waypoints\[1\] is 29 m from the one before"),
-        ("Waypoints-v0", {"spacing": (5.0, 2.0)}, "shortest, longest"),
+        ("Waypoints-v0", {"spacing": (5.0, 2.0)}, r"spacing must be \[low, high\]"),
         ("Waypoints-v0", {"lookahead": -1}, "lookahead"),
         ("Waypoints-v0", {"target": (0.0, 0.0, 1.0)}, "Waypoints-v0 has no option 'target'"),
         ("Hurdles-v0", {"hurdles": [{"vertices": [(-1, -1), (1, -1), (1, 1), (-1, 1)]}]},
@@ -584,6 +610,21 @@ def test_the_tasks_bad_options_are_refused_in_one_line() -> None:
         ("Hurdles-v0", {"range_beams": -1}, "range_beams"),
         ("Hurdles-v0", {"between": (0.2, 1.5)}, "between"),
         ("Hurdles-v0", {"keep_clear": 0.1}, "keep_clear"),
+        ("Waypoints-v0", {"spacing": 3.0}, r"spacing must be two numbers \[low, high\]"),
+        ("Waypoints-v0", {"waypoints": [(1.0, 0.0, 10.0)], "waypoint_count": 3},
+         "waypoint_count cannot be given with waypoints"),
+        ("Waypoints-v0", {"waypoints": [(0.0, 0.0, 10.0), (9.8, 0.0, 10.0)]},
+         "with the radius"),
+        ("Waypoints-v0", {"waypoint_count": 2.5}, "waypoint_count must be a whole number"),
+        ("Hurdles-v0", {"goal": (30.0, 0.0, 5.0)}, "arena .* of the goal: it is 30 m"),
+        ("Hurdles-v0", {"hurdles": [], "hurdle_count": 2}, "hurdle_count cannot be given"),
+        ("Hurdles-v0", {"hurdle_size": 1.0}, "hurdle_size must be two numbers"),
+        ("Hover-v0", {"reward": {"alive": None}}, r"reward\['alive'\] must be a finite"),
+        ("Hover-v0", {"randomize": {"mass": "x"}}, r"randomize\['mass'\] must be a finite"),
+        ("Hover-v0", {"environment": "windy"}, "environment must be a quadpilot.Environment"),
+        ("Hover-v0", {"controller": "bogus"}, "unknown controller preset 'bogus'"),
+        ("Hover-v0", {"controller": 3}, "controller must be a preset's name"),
+        ("Hover-v0", {"max_tilt": 4.0}, "max_tilt must be at most π"),
         ("Hover-v0", {"sensors": "perfect"}, "sensors"),
         ("Hover-v0", {"sensors": "typical", "dt": 0.02, "control_rate": 50.0}, "rate"),
     ]
@@ -591,3 +632,8 @@ def test_the_tasks_bad_options_are_refused_in_one_line() -> None:
         with pytest.raises(ValueError, match=message) as raised:
             gymnasium.make(f"quadpilot/{name}", **options)
         assert "\n" not in str(raised.value)
+    # numpy's whole numbers and a controller's name are taken
+    env = gymnasium.make("quadpilot/Waypoints-v0", waypoint_count=np.int64(3),
+                         lookahead=np.int64(1), action="attitude", controller="pid").unwrapped
+    env.reset(seed=0)
+    assert env.targets.shape == (3, 3) and env.observation_space.shape == (25,)

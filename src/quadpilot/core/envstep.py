@@ -6,14 +6,14 @@ spread over the cores, for many.  A vector of environments runs the very functio
 does, so the two agree bit for bit by construction.
 
 Every environment has a sequence of targets (one for Hover) and the index of the current one;
-a target counts reached within ``SETTING_RADIUS`` of it (never, with radius 0), and reaching
-the last ends the episode a success.  Hurdles (prisms on polygons, as the guidance's arrays
+a target counts reached when the vehicle comes within ``SETTING_RADIUS`` of it at any physics
+step (never, with radius 0), and reaching the last ends the episode a success.  Hurdles (prisms on polygons, as the guidance's arrays
 hold them: none for Hover and Waypoints) end it when the body touches one, and a horizontal
 range sensor reads the distance to them along beams spread evenly around the vehicle's heading.
 With sensors (``SETTING_SENSED``), the sensors are sampled and the estimate advanced every
 physics step (:func:`quadpilot.core.estimation.sense_and_estimate`): the observation and the
 attitude and rate actions read the estimate, while the reward, the endings and the range sensor
-are of the true state.
+are of the true state (but an estimate that stops being finite ends the episode too).
 
 Observation layout (:func:`observation_size`): with the rotation-matrix attitude
   0–2   the current target's position minus the vehicle's, m, as [north, east, up]
@@ -80,6 +80,9 @@ ACTION_ROTOR_SPEEDS = 0  # four normalised rotor speeds
 ACTION_THRUST_RATES = 1  # [collective thrust, p, q, r]
 ACTION_ATTITUDE = 2  # [roll, pitch, yaw, collective thrust]
 
+# How far past its ends (a fraction of its length) a hurdle's side meets a range beam
+CORNER_SLACK = 1e-9
+
 # The status of a step whose body touched a hurdle (after the kernel's own STATUS_* codes)
 STATUS_HURDLE = 4
 
@@ -95,12 +98,15 @@ def fly_commanded(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode:
                   settings: np.ndarray, params: np.ndarray, gains: np.ndarray,
                   memory: np.ndarray, air: np.ndarray, aggregates: np.ndarray,
                   sensing: np.ndarray, rings: np.ndarray, sizes: np.ndarray, tops: np.ndarray,
-                  boxes: np.ndarray, substeps: int, dt: float) -> int:
+                  boxes: np.ndarray, substeps: int, dt: float, target: np.ndarray
+                  ) -> tuple[int, float]:
     """Fly ``state`` (20 entries, in place) for ``substeps`` steps of ``dt`` with the normalised
     ``action`` (each entry in [−1, 1]) held, as ``mode`` reads it (:data:`ACTION_ROTOR_SPEEDS`,
     :data:`ACTION_THRUST_RATES`, :data:`ACTION_ATTITUDE`); returns the status of the first step
     that is not ``STATUS_OK`` (the state is then the offending one, for a crash the contact;
-    :data:`STATUS_HURDLE` for a body touching a hurdle) or ``STATUS_OK``.  ``memory`` is the
+    :data:`STATUS_HURDLE` for a body touching a hurdle) or ``STATUS_OK``, and the least true
+    distance to ``target`` ([x north, y east, altitude] m) over the physics steps flown (∞ if
+    targets are never reached, ``settings[SETTING_RADIUS]`` 0).  ``memory`` is the
     controller's, carried from step to step.  With ``settings[SETTING_SENSED]``, the sensors'
     and estimator's memory ``sensing`` is advanced at every new state and the estimate, which
     the controller reads, kept in ``seen``."""
@@ -108,6 +114,8 @@ def fly_commanded(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode:
     sensed = settings[SETTING_SENSED] != 0.0
     view = seen if sensed else state
     radius = params[P.BODY_RADIUS]
+    reaching = settings[SETTING_RADIUS] > 0.0
+    closest = math.inf
     spare = np.empty(size)
     work = np.empty((5, size))
     command = np.empty(4)
@@ -143,13 +151,15 @@ def fly_commanded(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode:
         status = step(state, command, False, dt, params, air, spare, work, aggregates)[0]
         state[:] = spare
         if status != S.STATUS_OK:
-            return status
+            return status, closest
         if sizes.shape[0] > 0 and hurdle_touched(state[S.X], state[S.Y], -state[S.Z], radius,
                                                  rings, sizes, tops, boxes) >= 0:
-            return STATUS_HURDLE
+            return STATUS_HURDLE, closest
+        if reaching:
+            closest = min(closest, _distance(state, target))
         if sensed:
             sense_and_estimate(state, params, sensing, dt, seen)
-    return S.STATUS_OK
+    return S.STATUS_OK, closest
 
 
 @jit
@@ -171,7 +181,10 @@ def beam_range(x: float, y: float, direction_x: float, direction_y: float, altit
                reach: float, rings: np.ndarray, sizes: np.ndarray, tops: np.ndarray,
                boxes: np.ndarray) -> float:
     """The distance from (x, y) along the unit direction to the nearest side of a hurdle whose
-    top is above ``altitude``, ``reach`` if none is nearer (0 from inside a footprint)."""
+    top is above ``altitude``, ``reach`` if none is nearer (from inside a footprint, to where
+    the beam leaves it).  A beam through a corner meets both sides there: each side is taken
+    to reach :data:`CORNER_SLACK` of its length past its ends, so that rounding cannot let a
+    beam slip between them."""
     best = reach
     for h in range(sizes.shape[0]):
         if not altitude < tops[h]:
@@ -189,13 +202,13 @@ def beam_range(x: float, y: float, direction_x: float, direction_y: float, altit
             side_y = ring[k + 1, 1] - ay
             # x + t·d = a + s·side: t and s by Cramer's rule
             denominator = direction_x * side_y - direction_y * side_x
-            if denominator == 0.0:  # parallel: the side's ends are met by the sides beside it
+            if denominator == 0.0:  # parallel: its ends are met by the sides beside it
                 continue
             gap_ax = ax - x
             gap_ay = ay - y
             t = (gap_ax * side_y - gap_ay * side_x) / denominator
             s = (gap_ax * direction_y - gap_ay * direction_x) / denominator
-            if 0.0 <= t < best and 0.0 <= s <= 1.0:
+            if 0.0 <= t < best and -CORNER_SLACK <= s <= 1.0 + CORNER_SLACK:
                 best = t
     return best
 
@@ -257,22 +270,42 @@ def observe(view: np.ndarray, state: np.ndarray, targets: np.ndarray, current: i
 
 
 @jit
+def _distance(state: np.ndarray, target: np.ndarray) -> float:
+    """The true distance from the vehicle to ``target`` ([x north, y east, altitude] m), m."""
+    return math.sqrt((target[0] - state[S.X]) ** 2 + (target[1] - state[S.Y]) ** 2
+                     + (target[2] + state[S.Z]) ** 2)
+
+
+@jit
 def target_distance(state: np.ndarray, targets: np.ndarray, current: int) -> float:
     """The true distance from the vehicle to target ``current`` (the last, past it), m."""
-    index = min(current, targets.shape[0] - 1)
-    return math.sqrt((targets[index, 0] - state[S.X]) ** 2 + (targets[index, 1] - state[S.Y]) ** 2
-                     + (targets[index, 2] + state[S.Z]) ** 2)
+    return _distance(state, targets[min(current, targets.shape[0] - 1)])
+
+
+@jit
+def route_left(state: np.ndarray, targets: np.ndarray, current: int) -> float:
+    """The length of the route still to fly: to target ``current``, then from target to target
+    to the last (past the last: the distance to it), m.  The progress reward is its decrease,
+    so that over an episode it sums to the route's length at the start less at the end,
+    wherever the targets were reached from."""
+    left = target_distance(state, targets, current)
+    for k in range(current, targets.shape[0] - 1):
+        left += math.sqrt((targets[k + 1, 0] - targets[k, 0]) ** 2
+                          + (targets[k + 1, 1] - targets[k, 1]) ** 2
+                          + (targets[k + 1, 2] - targets[k, 2]) ** 2)
+    return left
 
 
 @jit
 def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
           aggregates: np.ndarray, status: int, steps: int, targets: np.ndarray, current: int,
-          before: float, weights: np.ndarray, settings: np.ndarray
+          before: float, closest: float, weights: np.ndarray, settings: np.ndarray
           ) -> tuple[float, bool, bool, int]:
     """The reward, terminated and truncated of a step that ended in the true ``state``, and the
     index of the current target after it (the number of targets once the last is reached: the
-    episode then ends a success).  ``before`` is the distance to target ``current`` before the
-    step."""
+    episode then ends a success).  ``before`` is :func:`route_left` before the step, and
+    ``closest`` the least distance to the current target during it: within the radius, the
+    target is reached."""
     error = target_distance(state, targets, current)
     north, east, down = state_ned_velocity(state)
     speed = math.sqrt(north * north + east * east + down * down)
@@ -291,13 +324,14 @@ def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
     if terminated:  # the termination's penalty, in place of the step's reward
         return -weights[5], True, False, current
     reward = (weights[0] - weights[1] * error - weights[2] * speed - weights[3] * rates
-              - weights[4] * effort + weights[6] * (before - error))
-    radius = settings[SETTING_RADIUS]
-    if radius > 0.0 and error <= radius:  # reached: the next target is current
+              - weights[4] * effort)
+    if closest <= settings[SETTING_RADIUS]:  # reached: the next target is current
         reward += weights[7]
         current += 1
-        if current >= targets.shape[0]:
-            return reward, True, False, current
+    if weights[6] != 0.0:
+        reward += weights[6] * (before - route_left(state, targets, current))
+    if current >= targets.shape[0]:
+        return reward, True, False, current
     return reward, False, steps >= settings[SETTING_MAX_STEPS], current
 
 
@@ -317,15 +351,16 @@ def step_one(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode: int,
     for k in range(ACTION_SIZE):
         value = action[k]
         action[k] = 0.0 if math.isnan(value) else min(max(value, -1.0), 1.0)
-    before = target_distance(state, targets, current)
-    status = fly_commanded(state, seen, action, mode, settings, params, gains, memory, air,
-                           aggregates, sensing, rings, sizes, tops, boxes, substeps, dt)
+    before = route_left(state, targets, current) if weights[6] != 0.0 else 0.0
+    status, closest = fly_commanded(state, seen, action, mode, settings, params, gains, memory,
+                                    air, aggregates, sensing, rings, sizes, tops, boxes,
+                                    substeps, dt, targets[min(current, targets.shape[0] - 1)])
     view = seen if settings[SETTING_SENSED] != 0.0 else state
     observe(view, state, targets, current, action, quaternion, settings, rings, sizes, tops,
             boxes, observation)
     reward, terminated, truncated, after = judge(state, observation, action, aggregates,
                                                  status, steps, targets, current, before,
-                                                 weights, settings)
+                                                 closest, weights, settings)
     if after != current and after < targets.shape[0]:  # the next target observed
         observe(view, state, targets, after, action, quaternion, settings, rings, sizes, tops,
                 boxes, observation)

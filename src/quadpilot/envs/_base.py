@@ -124,13 +124,55 @@ class Task:
         return {"targets_reached": reached, "is_success": reached >= self.target_count}
 
 
-def check_finite(name: str, value: float, *, positive: bool = True) -> float:
+def check_number(name: str, value: Any) -> float:
+    """``value`` as a finite float, or ValueError naming ``name``."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ValueError(f"{name} must be a finite number, not {value!r}")
+    return number
+
+
+def check_finite(name: str, value: Any, *, positive: bool = True) -> float:
     """``value`` as a float, or ValueError naming ``name``: finite and positive (or ≥ 0)."""
-    number = float(value)
-    if not (math.isfinite(number) and (number > 0.0 if positive else number >= 0.0)):
+    number = check_number(name, value)
+    if not (number > 0.0 if positive else number >= 0.0):
         raise ValueError(f"{name} must be finite and {'positive' if positive else 'at least 0'}, "
                          f"not {value!r}")
     return number
+
+
+def check_count(name: str, value: Any, least: int) -> int:
+    """``value`` as a whole number ≥ ``least``, or ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+        raise ValueError(f"{name} must be a whole number >= {least}, not {value!r}")
+    return int(value)
+
+
+def check_pair(name: str, value: Any, *, upper: float | None = None) -> tuple[float, float]:
+    """``value`` as [low, high] with 0 ≤ low ≤ high (≤ ``upper``), or ValueError naming
+    ``name``."""
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two numbers [low, high], not {value!r}") from None
+    low = check_finite(f"{name}[0]", low, positive=False)
+    high = check_finite(f"{name}[1]", high)
+    if low > high or (upper is not None and high > upper):
+        bound = "" if upper is None else f" <= {upper:g}"
+        raise ValueError(f"{name} must be [low, high] with 0 <= low <= high{bound}, not "
+                         f"{value!r}")
+    return low, high
+
+
+def check_unused(name: str, given: Mapping[str, Any], because: str) -> None:
+    """ValueError when any of ``given`` (options whose value is not None) was set: they do
+    not apply, ``because``."""
+    used = [option for option, value in given.items() if value is not None]
+    if used:
+        raise ValueError(f"{', '.join(used)} cannot be given with {name}: {because}")
 
 
 def check_point(name: str, value: Any) -> FloatArray:
@@ -147,16 +189,18 @@ def check_point(name: str, value: Any) -> FloatArray:
 
 
 def check_start(name: str, start: FloatArray, spread: float, arena: float,
-                first: FloatArray) -> None:
+                first: FloatArray, first_name: str) -> None:
     """That every start within ``spread`` (per axis) of ``start`` is in the air and in the
-    arena of the first target; ValueError naming ``name`` else."""
+    arena of the first target; ValueError naming ``name`` and ``first_name`` else."""
     if start[2] - spread <= 0.0:
         raise ValueError(f"the {name}'s altitude ({start[2]} m) must exceed start_spread "
                          f"({spread} m): every start must be above the ground")
-    farthest = float(np.linalg.norm(first - start)) + math.sqrt(3.0) * spread
+    apart = float(np.linalg.norm(first - start))
+    farthest = apart + math.sqrt(3.0) * spread
     if farthest >= arena:
-        raise ValueError(f"start_spread ({spread} m) must leave every start inside the arena "
-                         f"({arena} m) of the first target, {farthest:.3g} m away at most")
+        raise ValueError(f"every start must be inside the arena ({arena} m) of {first_name}: "
+                         f"it is {apart:.3g} m from the {name}, and starts are drawn up to "
+                         f"{farthest - apart:.3g} m farther (start_spread {spread} m)")
 
 
 class World:
@@ -169,7 +213,8 @@ class World:
                  control_rate: float, dt: float, episode_time: float, arena: float,
                  max_tilt: float, attitude: str, action: str,
                  reward: Mapping[str, float] | None, randomize: Mapping[str, float] | None,
-                 controller: ControlLaw | None, max_angle: float, max_rate: float) -> None:
+                 controller: ControlLaw | str | None, max_angle: float, max_rate: float
+                 ) -> None:
         if action not in ACTIONS:
             raise ValueError(f"action must be one of {', '.join(ACTIONS)}, not {action!r}")
         if attitude not in ATTITUDES:
@@ -178,21 +223,28 @@ class World:
         for key, value in (reward or {}).items():
             if key not in weights:
                 raise ValueError(f"reward has no term {key!r} (terms: {', '.join(weights)})")
-            weights[key] = float(value)
-            if not math.isfinite(weights[key]):
-                raise ValueError(f"reward[{key!r}] must be finite, not {value!r}")
+            weights[key] = check_number(f"reward[{key!r}]", value)
         for name, value in (("dt", dt), ("control_rate", control_rate),
                             ("episode_time", episode_time), ("max_tilt", max_tilt),
                             ("max_angle", max_angle), ("max_rate", max_rate)):
             check_finite(name, value)
+        if max_tilt > math.pi:
+            raise ValueError(f"max_tilt must be at most π rad (upside down), not {max_tilt!r}")
+        if environment is not None and not isinstance(environment, Environment):
+            raise ValueError(f"environment must be a quadpilot.Environment, not {environment!r}")
+        if isinstance(controller, str):
+            controller = Controller.preset(controller)
+        elif controller is not None and not isinstance(controller, ControlLaw):
+            raise ValueError(f"controller must be a preset's name or a quadpilot controller "
+                             f"(quadpilot.Controller.preset(...)), not {controller!r}")
         self.randomize: dict[str, float] = {}
         for key, value in (randomize or {}).items():
             if key not in RANDOMIZABLE:
                 raise ValueError(f"randomize has no field {key!r} (fields: "
                                  f"{', '.join(RANDOMIZABLE)})")
-            width = float(value)
+            width = check_number(f"randomize[{key!r}]", value)
             in_range = 0.0 <= width < 1.0 if key in VEHICLE_FIELDS else width >= 0.0
-            if not (math.isfinite(width) and in_range):
+            if not in_range:
                 raise ValueError(f"randomize[{key!r}] must be "
                                  f"{'from 0 to below 1' if key in VEHICLE_FIELDS else '>= 0'}, "
                                  f"not {value!r}")
@@ -411,11 +463,11 @@ ground), ``sensors`` and ``estimator`` (:class:`~quadpilot.Sensors` or a preset 
 :class:`~quadpilot.Estimator` or a type: the observation and the attitude and rate actions then
 read the estimate; sensors alone are read through the EKF), ``start_spread`` m, ``start_yaw``
 rad, ``control_rate`` Hz, ``dt`` s, ``episode_time`` s, ``arena`` m (the largest distance from
-the current target), ``max_tilt`` rad, ``attitude`` ("rotation" or "quaternion"), ``action``
-("rotor_speeds", "thrust_rates" or "attitude"), ``controller`` (the law whose inner loop flies
-the attitude action; default the vehicle's cascade), ``max_angle`` rad and ``max_rate`` rad/s
-(the attitude and rate actions at ±1), ``reward`` (weights by term), ``randomize`` (per
-episode, see :data:`RANDOMIZABLE`)."""
+the current target), ``max_tilt`` rad (at most π), ``attitude`` ("rotation" or "quaternion"),
+``action`` ("rotor_speeds", "thrust_rates" or "attitude"), ``controller`` (a law or a preset's
+name: its inner loop flies the attitude action; default the vehicle's cascade), ``max_angle``
+rad and ``max_rate`` rad/s (the attitude and rate actions at ±1), ``reward`` (weights by term),
+``randomize`` (per episode, see :data:`RANDOMIZABLE`)."""
 
 
 def common_options(vehicle: str | Vehicle = "luukkonen2011",
@@ -427,7 +479,7 @@ def common_options(vehicle: str | Vehicle = "luukkonen2011",
                    arena: float = 10.0, max_tilt: float = 1.2, attitude: str = "rotation",
                    action: str = "rotor_speeds", reward: Mapping[str, float] | None = None,
                    randomize: Mapping[str, float] | None = None,
-                   controller: ControlLaw | None = None, max_angle: float = 0.5,
+                   controller: ControlLaw | str | None = None, max_angle: float = 0.5,
                    max_rate: float = 3.0) -> dict[str, Any]:
     """The options every environment takes, with their defaults (a task may change a default)."""
     return dict(vehicle=vehicle, environment=environment, sensors=sensors, estimator=estimator,
@@ -496,6 +548,14 @@ class QuadpilotEnv(gymnasium.Env[FloatArray, FloatArray]):
         """The episode's targets (n, 3: [x north, y east, altitude] m), in order."""
         targets: FloatArray = self._world.targets[0].copy()
         return targets
+
+    @property
+    def hurdles(self) -> list[tuple[FloatArray, float]]:
+        """The episode's hurdles: each its footprint's corners (n, 2: [x north, y east] m, in
+        order) and its top (m; ∞ for a sky-tall one)."""
+        world = self._world
+        return [(world.rings[0, h, : size - 1].copy(), float(world.tops[0, h]))
+                for h, size in enumerate(world.sizes[0]) if size > 0]
 
     def action_from_rotor_speeds(self, speeds: npt.ArrayLike) -> FloatArray:
         """The normalised action that asks for rotor speeds ``speeds`` (4, rad/s), clipped to

@@ -53,7 +53,7 @@ class HoverTask(Task):
     def __init__(self, target: tuple[float, float, float] = (0.0, 0.0, 10.0),
                  start_spread: float = 1.0, arena: float = 10.0) -> None:
         self.target = check_point("target", target)
-        check_start("target", self.target, start_spread, arena, self.target)
+        check_start("target", self.target, start_spread, arena, self.target, "the target")
 
     def altitude(self) -> float:
         return float(self.target[2])

@@ -40,9 +40,12 @@ from quadpilot.envs._base import (
     QuadpilotEnv,
     QuadpilotVectorEnv,
     Task,
+    check_count,
     check_finite,
+    check_pair,
     check_point,
     check_start,
+    check_unused,
 )
 from quadpilot.envs.waypoints import DEFAULT_REWARD
 from quadpilot.errors import problem_words
@@ -50,20 +53,6 @@ from quadpilot.guidance.avoidance import pack_hurdles
 from quadpilot.scenario import Hurdle
 
 TRIES = 20  # draws of a hurdle that keeps clear of the start and goal before it is left out
-
-
-def _range_pair(name: str, value: Sequence[float], *, upper: float | None = None
-                ) -> tuple[float, float]:
-    """``value`` as [low, high] with 0 ≤ low ≤ high (≤ ``upper``), else ValueError."""
-    if len(value) != 2:
-        raise ValueError(f"{name} must be two numbers [low, high], not {value!r}")
-    low = check_finite(f"{name}[0]", value[0], positive=False)
-    high = check_finite(f"{name}[1]", value[1])
-    if low > high or (upper is not None and high > upper):
-        bound = "" if upper is None else f" <= {upper:g}"
-        raise ValueError(f"{name} must be [low, high] with 0 <= low <= high{bound}, not "
-                         f"{value!r}")
-    return low, high
 
 
 def _hurdles(given: Sequence[Hurdle | Mapping[str, Any]]) -> list[Hurdle]:
@@ -87,38 +76,42 @@ class HurdlesTask(Task):
     def __init__(self, start: tuple[float, float, float] = (0.0, 0.0, 5.0),
                  goal: tuple[float, float, float] = (12.0, 0.0, 5.0),
                  hurdles: Sequence[Hurdle | Mapping[str, Any]] | None = None,
-                 hurdle_count: int = 3, hurdle_size: tuple[float, float] = (0.5, 2.0),
-                 between: tuple[float, float] = (0.3, 0.7), hurdle_spread: float = 3.0,
-                 keep_clear: float = 1.5, radius: float = 0.5, range_beams: int = 16,
+                 hurdle_count: int | None = None,
+                 hurdle_size: tuple[float, float] | None = None,
+                 between: tuple[float, float] | None = None, hurdle_spread: float | None = None,
+                 keep_clear: float | None = None, radius: float = 0.5, range_beams: int = 16,
                  range_max: float = 8.0, start_spread: float = 0.5, arena: float = 20.0
                  ) -> None:
         self.start = check_point("start", start)
         self.goal = check_point("goal", goal)
         self.radius = check_finite("radius", radius)
-        check_start("start", self.start, start_spread, arena, self.goal)
+        check_start("start", self.start, start_spread, arena, self.goal, "the goal")
         self.start_spread = start_spread
-        if isinstance(range_beams, bool) or not isinstance(range_beams, int) or range_beams < 0:
-            raise ValueError(f"range_beams must be a whole number >= 0, not {range_beams!r}")
-        self.beams = range_beams
+        self.beams = check_count("range_beams", range_beams, 0)
         self.reach = check_finite("range_max", range_max)
-        self.keep_clear = check_finite("keep_clear", keep_clear, positive=False)
         self.fixed: list[Hurdle] | None = None
         self.drawn = False
         if hurdles is not None:
+            check_unused("hurdles", {"hurdle_count": hurdle_count, "hurdle_size": hurdle_size,
+                                     "between": between, "hurdle_spread": hurdle_spread,
+                                     "keep_clear": keep_clear}, "they shape drawn hurdles")
+            if isinstance(hurdles, str | Mapping):
+                raise ValueError(f"hurdles must be a list of hurdles (or None), not {hurdles!r}")
             self.fixed = _hurdles(hurdles)
             if self.fixed:
                 packed = pack_hurdles(tuple((tuple(h.vertices), h.height) for h in self.fixed),
                                       [0.0] * len(self.fixed))
                 self.hurdles = Hurdles(packed.rings, packed.sizes, packed.tops, packed.boxes)
             return
-        if (isinstance(hurdle_count, bool) or not isinstance(hurdle_count, int)
-                or hurdle_count < 0):
-            raise ValueError(f"hurdle_count must be a whole number >= 0, not {hurdle_count!r}")
-        self.count = hurdle_count
-        self.size = _range_pair("hurdle_size", hurdle_size)
-        self.between = _range_pair("between", between, upper=1.0)
-        self.spread = check_finite("hurdle_spread", hurdle_spread, positive=False)
-        self.hurdles = Hurdles.empty(hurdle_count, 5)
+        self.count = check_count("hurdle_count", 3 if hurdle_count is None else hurdle_count, 0)
+        self.size = check_pair("hurdle_size", (0.5, 2.0) if hurdle_size is None else hurdle_size)
+        self.between = check_pair("between", (0.3, 0.7) if between is None else between,
+                                  upper=1.0)
+        self.spread = check_finite("hurdle_spread", 3.0 if hurdle_spread is None
+                                   else hurdle_spread, positive=False)
+        self.keep_clear = check_finite("keep_clear", 1.5 if keep_clear is None else keep_clear,
+                                       positive=False)
+        self.hurdles = Hurdles.empty(self.count, 5)
         self.drawn = True
 
     def check_vehicle(self, contact_radius: float) -> None:
@@ -137,7 +130,7 @@ class HurdlesTask(Task):
                 if (point[2] - top < margin
                         and footprint.distance(shapely.Point(point[:2])) <= margin):
                     raise ValueError(f"hurdles[{i}] comes within {margin:.3g} m of the {what} "
-                                     f"{list(point)}: the episode could not be flown")
+                                     f"{point.tolist()}: the episode could not be flown")
 
     def altitude(self) -> float:
         return float(self.start[2])

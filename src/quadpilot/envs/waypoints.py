@@ -7,16 +7,18 @@ uniformly in the horizontal plane, its altitude up to ``climb`` metres above or 
 below ``lowest``), the first from ``start``.  The vehicle starts at rest and level, within
 ``start_spread`` metres (per axis) of ``start``.
 
-A waypoint is reached when the vehicle comes within ``radius`` metres of it: the next becomes
-the current target.  Reaching the last ends the episode (terminated, a success:
-``info["is_success"]``).  The observation is Hover's (the error to the current waypoint first)
-followed by the ``lookahead`` waypoints after it, each as its position minus the vehicle's
-(the last repeated past the end).
+A waypoint is reached when the vehicle comes within ``radius`` metres of it (at any physics
+step): the next becomes the current target.  Reaching the last ends the episode (terminated,
+a success: ``info["is_success"]``).  The observation is Hover's (the error to the current
+waypoint first) followed by the ``lookahead`` waypoints after it, each as its position minus
+the vehicle's (the last repeated past the end).
 
-Reward per step: Hover's terms plus ``progress·(d_before − d_after)`` (the distance to the
-current waypoint closed in the step, m) and ``waypoint`` for each waypoint reached, with the
-weights of :data:`DEFAULT_REWARD` (progress and the bonus, no alive reward: the sooner done the
-better); the step that terminates early gets −``termination`` instead.  Terminated as Hover
+Reward per step: Hover's terms plus ``progress·(L_before − L_after)`` (L the route still to
+fly: to the current waypoint, then on through the rest, m, so that over an episode progress
+sums to the route's length at the start less at the end, however the waypoints were entered)
+and ``waypoint`` for each waypoint reached, with the weights of :data:`DEFAULT_REWARD` (progress
+and the bonus, no alive reward: nothing is paid for lingering); the step that terminates early
+gets −``termination`` instead.  Terminated as Hover
 (``arena`` is the distance from the current waypoint); truncated after ``episode_time``.
 """
 
@@ -34,9 +36,12 @@ from quadpilot.envs._base import (
     QuadpilotEnv,
     QuadpilotVectorEnv,
     Task,
+    check_count,
     check_finite,
+    check_pair,
     check_point,
     check_start,
+    check_unused,
 )
 
 DEFAULT_REWARD: dict[str, float] = {"alive": 0.0, "position": 0.0, "velocity": 0.0,
@@ -51,53 +56,49 @@ class WaypointsTask(Task):
     default_reward = DEFAULT_REWARD
 
     def __init__(self, waypoints: Sequence[Sequence[float]] | None = None,
-                 waypoint_count: int = 4, spacing: tuple[float, float] = (2.0, 5.0),
-                 climb: float = 1.0, lowest: float = 2.0,
+                 waypoint_count: int | None = None, spacing: tuple[float, float] | None = None,
+                 climb: float | None = None, lowest: float | None = None,
                  start: tuple[float, float, float] = (0.0, 0.0, 10.0), radius: float = 0.5,
                  lookahead: int = 2, start_spread: float = 0.5, arena: float = 10.0) -> None:
         self.start = check_point("start", start)
         self.radius = check_finite("radius", radius)
-        if isinstance(lookahead, bool) or not isinstance(lookahead, int) or lookahead < 0:
-            raise ValueError(f"lookahead must be a whole number >= 0, not {lookahead!r}")
-        self.lookahead = lookahead
+        self.lookahead = check_count("lookahead", lookahead, 0)
         self.fixed: FloatArray | None = None
         if waypoints is not None:
-            if len(waypoints) == 0:
-                raise ValueError("waypoints must hold at least one waypoint (or be None)")
+            check_unused("waypoints", {"waypoint_count": waypoint_count, "spacing": spacing,
+                                       "climb": climb, "lowest": lowest},
+                         "they shape drawn waypoints")
+            if isinstance(waypoints, str) or len(waypoints) == 0:
+                raise ValueError(f"waypoints must hold at least one waypoint [x north, y east, "
+                                 f"altitude] m (or be None), not {waypoints!r}")
             self.fixed = np.array([check_point(f"waypoints[{i}]", point)
                                    for i, point in enumerate(waypoints)])
             self.target_count = len(self.fixed)
-            route = np.vstack([self.start, self.fixed])
-            gaps = np.linalg.norm(np.diff(route, axis=0), axis=1)
-            for i, gap in enumerate(gaps[1:], start=1):
-                if gap >= arena:
-                    raise ValueError(f"waypoints[{i}] is {gap:.3g} m from the one before: "
-                                     f"beyond the arena ({arena} m), so reaching that one "
-                                     f"would end the episode")
-            check_start("start", self.start, start_spread, arena, self.fixed[0])
+            gaps = np.linalg.norm(np.diff(self.fixed, axis=0), axis=1)
+            for i, gap in enumerate(gaps, start=1):
+                # reached up to a radius short, on the far side: still inside the arena
+                if gap + self.radius >= arena:
+                    raise ValueError(f"waypoints[{i}] is {gap:.3g} m from the one before: with "
+                                     f"the radius ({self.radius} m) beyond the arena ({arena} "
+                                     f"m), so reaching that one could end the episode")
+            check_start("start", self.start, start_spread, arena, self.fixed[0],
+                        "waypoints[0]")
             return
-        if (isinstance(waypoint_count, bool) or not isinstance(waypoint_count, int)
-                or waypoint_count < 1):
-            raise ValueError(f"waypoint_count must be a whole number >= 1, not "
-                             f"{waypoint_count!r}")
-        self.target_count = waypoint_count
-        if len(spacing) != 2:
-            raise ValueError(f"spacing must be [shortest, longest] m, not {spacing!r}")
-        self.spacing = (check_finite("spacing[0]", spacing[0], positive=False),
-                        check_finite("spacing[1]", spacing[1]))
-        if self.spacing[0] > self.spacing[1]:
-            raise ValueError(f"spacing must be [shortest, longest] m, not {spacing!r}")
-        self.climb = check_finite("climb", climb, positive=False)
-        self.lowest = check_finite("lowest", lowest)
+        self.target_count = check_count("waypoint_count",
+                                        4 if waypoint_count is None else waypoint_count, 1)
+        self.spacing = check_pair("spacing", (2.0, 5.0) if spacing is None else spacing)
+        self.climb = check_finite("climb", 1.0 if climb is None else climb, positive=False)
+        self.lowest = check_finite("lowest", 2.0 if lowest is None else lowest)
         if self.start[2] < self.lowest:
             raise ValueError(f"start's altitude ({self.start[2]} m) must be at least lowest "
                              f"({self.lowest} m)")
         farthest = math.hypot(self.spacing[1], self.climb)
-        if farthest >= arena:
+        if farthest + self.radius >= arena:
             raise ValueError(f"spacing and climb put a waypoint up to {farthest:.3g} m from "
-                             f"the one before: it must be within the arena ({arena} m)")
+                             f"the one before: with the radius ({self.radius} m) it must be "
+                             f"within the arena ({arena} m)")
         check_start("start", self.start, start_spread, arena,
-                    self.start + np.array([farthest, 0.0, 0.0]))
+                    self.start + np.array([farthest, 0.0, 0.0]), "the first waypoint")
 
     def altitude(self) -> float:
         return float(self.start[2])
