@@ -68,9 +68,10 @@ def test_falling_with_the_rotors_slowed_is_free_fall_until_the_ground_terminates
     steps = 0
     terminated = truncated = False
     while not (terminated or truncated):
-        _, reward, terminated, truncated, _ = env.step(-np.ones(4))
+        _, reward, terminated, truncated, info = env.step(-np.ones(4))
         steps += 1
     assert terminated and not truncated and reward == -100.0
+    assert info["ending"] == "crashed" and info["status"] == 3  # at about 6 m/s
     # from 2 m with nothing but the motors' lag holding it up: at least the free-fall time
     assert steps * env.control_period >= math.sqrt(2 * 2.0 / 9.80665) - 0.011
     with pytest.raises(RuntimeError, match="reset"):
@@ -83,9 +84,9 @@ def test_an_unbalanced_action_flips_the_vehicle_and_the_tilt_limit_terminates() 
     steps = 0
     terminated = False
     while not terminated and steps < 200:
-        observation, _, terminated, _, _ = env.step(np.array([0.0, 1.0, 0.0, -1.0]))
+        observation, _, terminated, _, info = env.step(np.array([0.0, 1.0, 0.0, -1.0]))
         steps += 1
-    assert terminated and steps < 100
+    assert terminated and steps < 100 and info["ending"] == "tilt"
     tilt = math.acos(observation[14])  # the body's z axis against the vertical (NED r22)
     assert tilt > 0.5
 
@@ -156,8 +157,9 @@ def test_ending_an_episode_early_never_pays() -> None:
 def test_an_episode_is_truncated_at_its_time_limit() -> None:
     env = HoverEnv(episode_time=0.5, start_spread=0.0)
     env.reset(seed=0)
-    ends = [env.step(np.zeros(4))[3] for _ in range(50)]
-    assert ends == [False] * 49 + [True]
+    ends = [env.step(np.zeros(4))[3:] for _ in range(50)]
+    assert [truncated for truncated, _ in ends] == [False] * 49 + [True]
+    assert [info["ending"] for _, info in ends] == ["flying"] * 49 + ["time_limit"]
 
 
 def test_the_same_seed_gives_the_same_episode() -> None:
@@ -182,10 +184,11 @@ def assert_vector_equals_single(name: str, options: dict[str, Any], count: int, 
     assert isinstance(vector.unwrapped, quadpilot.envs.QuadpilotVectorEnv)
     actions = np.random.default_rng(7).uniform(-scale, scale, (steps, count, 4))
     observations, _ = vector.reset(seed=10)
-    got: list[tuple[Any, ...]] = [(observations, None, None, None, None)]
+    got: list[tuple[Any, ...]] = [(observations,)]
     for batch in actions:
         observation, reward, terminated, truncated, infos = vector.step(batch)
-        got.append((observation, reward, terminated, truncated, infos["status"]))
+        got.append((observation, reward, terminated, truncated, infos["status"],
+                    infos["ending"]))
 
     ended = 0
     for i in range(count):
@@ -194,7 +197,7 @@ def assert_vector_equals_single(name: str, options: dict[str, Any], count: int, 
         assert np.array_equal(got[0][0][i], observation)
         done = False
         for k, batch in enumerate(actions, start=1):
-            vector_observation, vector_reward, vector_terminated, vector_truncated, status = (
+            vector_observation, vector_reward, vector_terminated, vector_truncated, *why = (
                 part[i] for part in got[k])
             if done:  # the vector env resets on the step after the end, ignoring the action
                 observation, _ = env.reset()
@@ -202,8 +205,8 @@ def assert_vector_equals_single(name: str, options: dict[str, Any], count: int, 
                 done = False
             else:
                 observation, reward, terminated, truncated, info = env.step(batch[i])
-                assert (vector_reward, vector_terminated, vector_truncated, status) == (
-                    reward, terminated, truncated, info["status"])
+                assert (vector_reward, vector_terminated, vector_truncated, *why) == (
+                    reward, terminated, truncated, info["status"], info["ending"])
                 done = terminated or truncated
                 ended += done
             assert np.array_equal(vector_observation, observation)
@@ -400,7 +403,7 @@ def test_the_waypoints_are_visited_in_order_and_the_last_ends_the_episode_a_succ
         if info["targets_reached"] > current:
             reached.append(current)
     assert terminated and not truncated and info["is_success"] and info["status"] == 0
-    assert reached == [0, 1, 2]
+    assert info["ending"] == "success" and reached == [0, 1, 2]
     # the last step paid the waypoint bonus, not the termination's penalty
     assert rewards[-1] > 9.0
     # the return: 10 per metre of the route flown (3 + √10 + √10 m from the start, less the
@@ -427,6 +430,40 @@ def test_a_waypoint_passed_between_two_control_steps_is_reached() -> None:
             distances.append(float(np.linalg.norm(observation[0:3])))
         assert not terminated
     assert min(distances) > 0.03  # never within it at a control step
+
+
+def test_straying_from_the_target_ends_the_episode_beyond_the_arena() -> None:
+    env = HoverEnv(start_spread=0.0, arena=2.0, target=(0.0, 0.0, 10.0))
+    env.reset(seed=0)
+    terminated = False
+    while not terminated:  # rotors faster: it climbs away from the target
+        observation, reward, terminated, _, info = env.step(np.full(4, 0.3))
+    assert info["ending"] == "arena" and reward == -100.0 and observation[2] < -2.0
+
+
+def test_the_observation_slices_name_its_parts() -> None:
+    for name, options, size in (("Hover-v0", {}, 22), ("Waypoints-v0", {"lookahead": 3}, 31),
+                                ("Hurdles-v0", {"attitude": "quaternion"}, 33)):
+        env = gymnasium.make(f"quadpilot/{name}", **options).unwrapped
+        slices = env.observation_slices
+        observation, _ = env.reset(seed=0)
+        assert sum(part.stop - part.start for part in slices.values()) == size
+        assert slices["ranges"].stop - slices["ranges"].start == (
+            16 if name == "Hurdles-v0" else 0)
+        assert np.array_equal(observation[slices["error"]], observation[0:3])
+        assert np.all(observation[slices["action"]] == 0.0)
+        if name == "Waypoints-v0":
+            later = observation[slices["targets"]].reshape(3, 3) - observation[0:3]
+            assert np.allclose(later, env.targets[1:4] - env.targets[0])
+
+
+def test_the_reactive_example_reaches_the_goal_past_drawn_hurdles(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(EXAMPLES))  # it imports hover_pd beside it
+    example = runpy.run_path(str(EXAMPLES / "hurdles_reactive.py"))
+    for seed in range(4):
+        _, success, ending = example["fly"](seed)
+        assert success and ending == "success"
 
 
 def test_drawn_waypoints_keep_their_spacing_and_climb_and_follow_the_seed() -> None:
@@ -488,22 +525,21 @@ def test_the_range_sensor_reads_the_distance_to_the_hurdles_as_shapely_does() ->
         west = round((-math.pi / 2 - heading) / (2 * math.pi / 24)) % 24
         unseen_west += readings[west] == 7.0  # the low hurdle 4 m west is not seen
     assert unseen_west == 12
-    # a beam through a corner meets it, not the far side (the corner of a square turned 0.3
-    # rad, whose two sides' ends the beam meets only to rounding)
-    square = [(5.0 + 1.0 * math.cos(0.3 + a) * math.sqrt(2.0),
-               1.0 + 1.0 * math.sin(0.3 + a) * math.sqrt(2.0))
+    # a beam aimed at a corner meets the hurdle there or nearer, never beyond: rounding must
+    # not let it slip between the corner's two sides (it did in 8 % of such beams)
+    square = [(5.0 + math.cos(0.3 + a) * math.sqrt(2.0), 1.0 + math.sin(0.3 + a) * math.sqrt(2.0))
               for a in (math.pi * (2 * k + 1) / 4 for k in range(4))]
     rings = np.array([[*square, square[0]]], dtype=np.float64)
     boxes = np.array([[*rings[0].min(axis=0), *rings[0].max(axis=0)]])
-    origin = np.array([-2.698, -2.884])
-    for corner in square:
-        gap = np.subtract(corner, origin)
-        reach = float(np.linalg.norm(gap))
-        reading = envstep.beam_range(origin[0], origin[1], gap[0] / reach, gap[1] / reach, 1.0,
-                                     20.0, rings, np.array([5]), np.array([math.inf]), boxes)
-        shapely_reading = _ray_reference(*origin, math.atan2(gap[1], gap[0]), 20.0,
-                                         [Hurdle(vertices=square)], 1.0)
-        assert reading == pytest.approx(shapely_reading, abs=1e-6)
+    origins = np.random.default_rng(0).uniform(-5.0, 0.0, (500, 2))
+    for origin in origins:
+        for corner in square:
+            gap = np.subtract(corner, origin)
+            angle = math.atan2(gap[1], gap[0])
+            reading = envstep.beam_range(origin[0], origin[1], math.cos(angle), math.sin(angle),
+                                         1.0, 20.0, rings, np.array([5]), np.array([math.inf]),
+                                         boxes)
+            assert reading <= float(np.linalg.norm(gap)) + 1e-9
     # beam 0 looks straight ahead: north to the wall 3 m away
     env = gymnasium.make("quadpilot/Hurdles-v0", hurdles=hurdles[:1], start=(0.0, 0.0, 5.0),
                          goal=(0.0, 0.0, 5.0), start_spread=0.0, start_yaw=0.0).unwrapped
@@ -525,10 +561,11 @@ def test_flying_into_a_hurdle_ends_the_episode_and_one_below_is_flown_over() -> 
         state = env._world.states[0]
         if crashed:  # the body touched the wall's face: the kernel's contact, not a guess
             assert terminated and info["status"] == 4 and reward == -100.0
+            assert info["ending"] == "hurdle"
             assert 5.0 - env.vehicle.contact_radius <= state[0] < 5.0
             assert not info["is_success"]
         else:
-            assert terminated and info["is_success"] and info["status"] == 0
+            assert terminated and info["is_success"] and info["ending"] == "success"
 
 
 def test_drawn_hurdles_keep_clear_of_the_start_and_the_goal() -> None:

@@ -7,9 +7,11 @@ does, so the two agree bit for bit by construction.
 
 Every environment has a sequence of targets (one for Hover) and the index of the current one;
 a target counts reached when the vehicle comes within ``SETTING_RADIUS`` of it at any physics
-step (never, with radius 0), and reaching the last ends the episode a success.  Hurdles (prisms on polygons, as the guidance's arrays
-hold them: none for Hover and Waypoints) end it when the body touches one, and a horizontal
-range sensor reads the distance to them along beams spread evenly around the vehicle's heading.
+step (never, with radius 0), and reaching the last ends the episode a success.  Hurdles
+(prisms on polygons, as the guidance's arrays hold them: none for Hover and Waypoints) end it
+when the body touches one, and a horizontal range sensor reads the distance to them along
+beams spread evenly around the vehicle's heading.  Why an episode ended is kept too
+(``ENDING_*``).
 With sensors (``SETTING_SENSED``), the sensors are sampled and the estimate advanced every
 physics step (:func:`quadpilot.core.estimation.sense_and_estimate`): the observation and the
 attitude and rate actions read the estimate, while the reward, the endings and the range sensor
@@ -79,6 +81,21 @@ SETTING_SIZE = 15
 ACTION_ROTOR_SPEEDS = 0  # four normalised rotor speeds
 ACTION_THRUST_RATES = 1  # [collective thrust, p, q, r]
 ACTION_ATTITUDE = 2  # [roll, pitch, yaw, collective thrust]
+
+# Why an episode ended (``ENDINGS`` names them): still flying, every target reached, the time
+# limit, a crash on the ground (the kernel's), a touch of the ground, a hurdle touched, beyond
+# the arena, beyond the tilt limit, numbers (or the estimate) no longer finite
+ENDING_FLYING = 0
+ENDING_SUCCESS = 1
+ENDING_TIME_LIMIT = 2
+ENDING_CRASHED = 3
+ENDING_GROUND = 4
+ENDING_HURDLE = 5
+ENDING_ARENA = 6
+ENDING_TILT = 7
+ENDING_FAILED = 8
+ENDINGS = ("flying", "success", "time_limit", "crashed", "ground", "hurdle", "arena", "tilt",
+           "failed")
 
 # How far past its ends (a fraction of its length) a hurdle's side meets a range beam
 CORNER_SLACK = 1e-9
@@ -300,12 +317,12 @@ def route_left(state: np.ndarray, targets: np.ndarray, current: int) -> float:
 def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
           aggregates: np.ndarray, status: int, steps: int, targets: np.ndarray, current: int,
           before: float, closest: float, weights: np.ndarray, settings: np.ndarray
-          ) -> tuple[float, bool, bool, int]:
-    """The reward, terminated and truncated of a step that ended in the true ``state``, and the
+          ) -> tuple[float, bool, bool, int, int]:
+    """The reward, terminated and truncated of a step that ended in the true ``state``, the
     index of the current target after it (the number of targets once the last is reached: the
-    episode then ends a success).  ``before`` is :func:`route_left` before the step, and
-    ``closest`` the least distance to the current target during it: within the radius, the
-    target is reached."""
+    episode then ends a success) and why the episode ended (``ENDING_*``).  ``before`` is
+    :func:`route_left` before the step, and ``closest`` the least distance to the current
+    target during it: within the radius, the target is reached."""
     error = target_distance(state, targets, current)
     north, east, down = state_ned_velocity(state)
     speed = math.sqrt(north * north + east * east + down * down)
@@ -313,16 +330,25 @@ def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
     effort = 0.0
     for k in range(action.shape[0]):
         effort += action[k] * action[k]
-    finite = True
+    finite = math.isfinite(error)
     for k in range(observation.shape[0]):
         if not math.isfinite(observation[k]):
             finite = False
-    terminated = (status != S.STATUS_OK or not finite or not math.isfinite(error)
-                  or error > settings[SETTING_ARENA]
-                  or tilt_cosine(state) < settings[SETTING_TILT_COSINE]
-                  or aggregates[AGG_ON_GROUND] != 0.0 or aggregates[AGG_TOUCHDOWNS] != 0.0)
-    if terminated:  # the termination's penalty, in place of the step's reward
-        return -weights[5], True, False, current
+    ending = ENDING_FLYING
+    if status == S.STATUS_CRASHED:
+        ending = ENDING_CRASHED
+    elif status == STATUS_HURDLE:
+        ending = ENDING_HURDLE
+    elif status != S.STATUS_OK or not finite:
+        ending = ENDING_FAILED
+    elif aggregates[AGG_ON_GROUND] != 0.0 or aggregates[AGG_TOUCHDOWNS] != 0.0:
+        ending = ENDING_GROUND
+    elif error > settings[SETTING_ARENA]:
+        ending = ENDING_ARENA
+    elif tilt_cosine(state) < settings[SETTING_TILT_COSINE]:
+        ending = ENDING_TILT
+    if ending != ENDING_FLYING:  # the termination's penalty, in place of the step's reward
+        return -weights[5], True, False, current, ending
     reward = (weights[0] - weights[1] * error - weights[2] * speed - weights[3] * rates
               - weights[4] * effort)
     if closest <= settings[SETTING_RADIUS]:  # reached: the next target is current
@@ -331,8 +357,10 @@ def judge(state: np.ndarray, observation: np.ndarray, action: np.ndarray,
     if weights[6] != 0.0:
         reward += weights[6] * (before - route_left(state, targets, current))
     if current >= targets.shape[0]:
-        return reward, True, False, current
-    return reward, False, steps >= settings[SETTING_MAX_STEPS], current
+        return reward, True, False, current, ENDING_SUCCESS
+    if steps >= settings[SETTING_MAX_STEPS]:
+        return reward, False, True, current, ENDING_TIME_LIMIT
+    return reward, False, False, current, ENDING_FLYING
 
 
 @jit
@@ -342,12 +370,12 @@ def step_one(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode: int,
              targets: np.ndarray, current: int, rings: np.ndarray, sizes: np.ndarray,
              tops: np.ndarray, boxes: np.ndarray, quaternion: bool, weights: np.ndarray,
              settings: np.ndarray, steps: int, observation: np.ndarray
-             ) -> tuple[int, float, bool, bool, int]:
+             ) -> tuple[int, float, bool, bool, int, int]:
     """One environment's step: ``action`` (clipped to [−1, 1] in place; NaN taken as 0) flown by
     :func:`fly_commanded`, then :func:`observe` and :func:`judge`; ``steps`` is the episode's
     step count after this one, ``current`` the index of the current target.  Returns the
-    status, reward, terminated, truncated and the index of the current target after the
-    step."""
+    status, reward, terminated, truncated, the index of the current target after the step and
+    why the episode ended (``ENDING_*``)."""
     for k in range(ACTION_SIZE):
         value = action[k]
         action[k] = 0.0 if math.isnan(value) else min(max(value, -1.0), 1.0)
@@ -358,13 +386,13 @@ def step_one(state: np.ndarray, seen: np.ndarray, action: np.ndarray, mode: int,
     view = seen if settings[SETTING_SENSED] != 0.0 else state
     observe(view, state, targets, current, action, quaternion, settings, rings, sizes, tops,
             boxes, observation)
-    reward, terminated, truncated, after = judge(state, observation, action, aggregates,
-                                                 status, steps, targets, current, before,
-                                                 closest, weights, settings)
+    reward, terminated, truncated, after, ending = judge(
+        state, observation, action, aggregates, status, steps, targets, current, before,
+        closest, weights, settings)
     if after != current and after < targets.shape[0]:  # the next target observed
         observe(view, state, targets, after, action, quaternion, settings, rings, sizes, tops,
                 boxes, observation)
-    return status, reward, terminated, truncated, after
+    return status, reward, terminated, truncated, after, ending
 
 
 @jit_parallel
@@ -375,7 +403,7 @@ def step_many(states: np.ndarray, seen: np.ndarray, actions: np.ndarray, mode: i
               tops: np.ndarray, boxes: np.ndarray, quaternion: bool, weights: np.ndarray,
               settings: np.ndarray, steps: np.ndarray, active: np.ndarray,
               observations: np.ndarray, status: np.ndarray, rewards: np.ndarray,
-              terminated: np.ndarray, truncated: np.ndarray) -> None:
+              terminated: np.ndarray, truncated: np.ndarray, endings: np.ndarray) -> None:
     """:func:`step_one` for every environment j with ``active[j]`` (its step count
     ``steps[j]`` advanced first), over the cores: row j of each array is environment j's; an
     inactive one gets reward 0, not terminated, not truncated."""
@@ -391,6 +419,7 @@ def step_many(states: np.ndarray, seen: np.ndarray, actions: np.ndarray, mode: i
             terminated[j] = result[2]
             truncated[j] = result[3]
             current[j] = result[4]
+            endings[j] = result[5]
         else:
             rewards[j] = 0.0
             terminated[j] = False

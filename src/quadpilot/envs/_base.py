@@ -320,6 +320,7 @@ class World:
         self.actions = np.zeros((count, envstep.ACTION_SIZE))
         self.observations = np.zeros((count, size))
         self.status = np.zeros(count, dtype=np.int64)
+        self.endings = np.zeros(count, dtype=np.int64)
         self.steps = np.zeros(count, dtype=np.int64)
         self.rewards = np.zeros(count)
         self.terminated = np.zeros(count, dtype=bool)
@@ -389,6 +390,7 @@ class World:
         self.actions[index] = 0.0
         self.steps[index] = 0
         self.status[index] = S.STATUS_OK
+        self.endings[index] = envstep.ENDING_FLYING
         view = self.states[index]
         if self.sensed:  # the sensors' first samples, of the start: the estimate begins
             self.sensing[index] = 0.0
@@ -433,7 +435,7 @@ class World:
         advanced first): the status, reward, terminated and truncated."""
         self.steps[index] += 1
         i = index
-        status, reward, terminated, truncated, current = envstep.step_one(
+        status, reward, terminated, truncated, current, ending = envstep.step_one(
             self.states[i], self.seen[i], self.actions[i], self.mode, self.params[i],
             self.gains, self.memory[i], self.air[i], self.aggregates[i], self.sensing[i],
             self.substeps, self.dt, self.targets[i], int(self.current[i]), self.rings[i],
@@ -441,6 +443,7 @@ class World:
             self.settings, int(self.steps[i]), self.observations[i])
         self.status[i] = status
         self.current[i] = current
+        self.endings[i] = ending
         return status, reward, terminated, truncated
 
     def step_many(self, active: npt.NDArray[np.bool_]) -> None:
@@ -450,11 +453,24 @@ class World:
                           self.substeps, self.dt, self.targets, self.current, self.rings,
                           self.sizes, self.tops, self.boxes, self.quaternion, self.weights,
                           self.settings, self.steps, active, self.observations, self.status,
-                          self.rewards, self.terminated, self.truncated)
+                          self.rewards, self.terminated, self.truncated, self.endings)
 
     def info(self, index: int) -> dict[str, Any]:
         return {"time_s": float(self.steps[index] * self.control_period),
-                "status": int(self.status[index]), **self.task.info(int(self.current[index]))}
+                "status": int(self.status[index]),
+                "ending": envstep.ENDINGS[int(self.endings[index])],
+                **self.task.info(int(self.current[index]))}
+
+    def observation_slices(self) -> dict[str, slice]:
+        """Where each part of the observation is (see :mod:`quadpilot.core.envstep`)."""
+        parts = {"error": 3, "velocity": 3, "attitude": 4 if self.quaternion else 9,
+                 "rates": 3, "action": envstep.ACTION_SIZE,
+                 "targets": 3 * self.task.lookahead, "ranges": self.task.beams}
+        slices, at = {}, 0
+        for name, size in parts.items():
+            slices[name] = slice(at, at + size)
+            at += size
+        return slices
 
 
 COMMON_OPTIONS_DOC = """``vehicle`` (a preset's name or a :class:`~quadpilot.Vehicle`),
@@ -550,6 +566,13 @@ class QuadpilotEnv(gymnasium.Env[FloatArray, FloatArray]):
         return targets
 
     @property
+    def observation_slices(self) -> dict[str, slice]:
+        """Where each part of the observation is: ``error``, ``velocity``, ``attitude``,
+        ``rates``, ``action``, ``targets`` (the further targets) and ``ranges`` (the range
+        readings), each a slice (empty for a part the task has not)."""
+        return self._world.observation_slices()
+
+    @property
     def hurdles(self) -> list[tuple[FloatArray, float]]:
         """The episode's hurdles: each its footprint's corners (n, 2: [x north, y east] m, in
         order) and its top (m; ∞ for a sky-tall one)."""
@@ -626,6 +649,12 @@ class QuadpilotVectorEnv(VectorEnv[FloatArray, FloatArray, npt.NDArray[Any]]):
         self._active: npt.NDArray[np.bool_] = np.ones(count, dtype=bool)
         self._needs_reset: bool = True
 
+    @property
+    def observation_slices(self) -> dict[str, slice]:
+        """Where each part of an environment's observation is (as
+        :attr:`QuadpilotEnv.observation_slices`)."""
+        return self._world.observation_slices()
+
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[FloatArray, dict[str, Any]]:
         if seed is None:
@@ -661,7 +690,8 @@ class QuadpilotVectorEnv(VectorEnv[FloatArray, FloatArray, npt.NDArray[Any]]):
         world = self._world
         every = np.ones(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {"time_s": world.steps * world.control_period,
-                                 "status": world.status.copy()}
+                                 "status": world.status.copy(),
+                                 "ending": np.array(envstep.ENDINGS)[world.endings]}
         if world.task.radius > 0.0:
             infos["targets_reached"] = world.current.copy()
             infos["is_success"] = world.current >= world.task.target_count
