@@ -294,6 +294,20 @@ def sensing_objects(sensors: Sensors | SensorPreset | None,
     return sensors, estimator
 
 
+def checked_sensing(sensors: Sensors | SensorPreset | None,
+                    estimator: Estimator | EstimatorType | None, dt: float
+                    ) -> tuple[Sensors | None, Estimator | None]:
+    """:func:`sensing_objects`, checked against the loop step ``dt`` (:func:`check_sensing`):
+    the first problem is an :class:`~quadpilot.errors.InputError` naming its field."""
+    sensors, estimator = sensing_objects(sensors, estimator)
+    if sensors is not None or estimator is not None:
+        problems = check_sensing(sensors or Sensors(), estimator or Estimator(), dt)
+        if problems:
+            path, message, _ = problems[0]
+            raise InputError(f"{'.'.join(path)}: {message}")
+    return sensors, estimator
+
+
 def senses(sensors: Sensors | None, estimator: Estimator | None) -> bool:
     """Whether a flight with these samples its sensors (else the controller reads the truth and
     nothing is sampled, the paper's and the default)."""

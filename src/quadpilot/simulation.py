@@ -60,9 +60,8 @@ from quadpilot.sensors import (
     EstimatorType,
     SensorPreset,
     Sensors,
-    check_sensing,
+    checked_sensing,
     senses,
-    sensing_objects,
 )
 from quadpilot.sensors import write_params as write_sensor_params
 from quadpilot.vehicle import Vehicle
@@ -505,12 +504,7 @@ class Simulation:
         except ValueError as error:
             raise InputError(str(error)) from None
         self.attitude_model = attitude_model
-        sensors, estimator = sensing_objects(sensors, estimator)
-        if sensors is not None or estimator is not None:
-            problems = check_sensing(sensors or Sensors(), estimator or Estimator(), dt)
-            if problems:
-                path, message, _ = problems[0]
-                raise InputError(f"{'.'.join(path)}: {message}")
+        sensors, estimator = checked_sensing(sensors, estimator, dt)
         self.sensors = sensors
         self.estimator = estimator
         self._params = pack_params(vehicle, self.environment, attitude_model=attitude_model,

@@ -38,9 +38,8 @@ from quadpilot.sensors import (
     EstimatorType,
     SensorPreset,
     Sensors,
-    check_sensing,
+    checked_sensing,
     senses,
-    sensing_objects,
 )
 from quadpilot.simulation import kernel_state, pack_params
 from quadpilot.vehicle import Vehicle
@@ -346,18 +345,12 @@ class World:
                  ) -> tuple[Sensors | None, Estimator | None]:
         """The sensors and estimator as objects; sensors without an estimator are read through
         the EKF (an ideal estimator would observe the truth and ignore them)."""
+        if sensors is not None and estimator is None:
+            estimator = "ekf"
         try:
-            sensors, estimator = sensing_objects(sensors, estimator)
+            return checked_sensing(sensors, estimator, dt)
         except InputError as error:
             raise ValueError(str(error)) from None
-        if sensors is not None and estimator is None:
-            estimator = Estimator(type="ekf")
-        if sensors is not None or estimator is not None:
-            problems = check_sensing(sensors or Sensors(), estimator or Estimator(), dt)
-            if problems:
-                path, message, _ = problems[0]
-                raise ValueError(f"{'.'.join(path)}: {message}")
-        return sensors, estimator
 
     def _pack(self, vehicle: Vehicle, environment: Environment, seed: int) -> FloatArray:
         return pack_params(vehicle, environment, seed=seed, sensors=self.sensors,
@@ -613,13 +606,12 @@ class QuadpilotEnv(gymnasium.Env[FloatArray, FloatArray]):
 
 class QuadpilotVectorEnv(VectorEnv[FloatArray, FloatArray, npt.NDArray[Any]]):
     """``num_envs`` environments of a task stepped in one parallel compiled call, with
-    autoreset on the next step; a subclass names the task as :class:`QuadpilotEnv` does."""
+    autoreset on the next step; a subclass names the single environment (``single``) whose
+    task and defaults it takes."""
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (VectorEnv's own annotation)
         "render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
-    name: ClassVar[str]
-    make_task: ClassVar[Callable[..., Task]]
-    defaults: ClassVar[dict[str, Any]] = {}
+    single: ClassVar[type[QuadpilotEnv]]
 
     def __init__(self, num_envs: int | np.integer[Any] = 1, render_mode: str | None = None,
                  max_episode_steps: int | None = None, **options: Any) -> None:
@@ -631,7 +623,8 @@ class QuadpilotVectorEnv(VectorEnv[FloatArray, FloatArray, npt.NDArray[Any]]):
             raise ValueError(f"render_mode {render_mode!r} is not offered (None only)")
         self.render_mode = render_mode
         self.num_envs = count
-        common, task = split_options(self.name, options, type(self).make_task, self.defaults)
+        single = self.single
+        common, task = split_options(single.name, options, single.make_task, single.defaults)
         self._world: World = World(count, task, **common)
         if max_episode_steps is not None:  # gymnasium.make_vec's, as TimeLimit would
             if (isinstance(max_episode_steps, bool)

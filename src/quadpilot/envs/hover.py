@@ -84,5 +84,4 @@ class HoverVectorEnv(QuadpilotVectorEnv):
 
     {_OPTIONS_DOC}"""
 
-    name = "Hover-v0"
-    make_task = HoverTask
+    single = HoverEnv

@@ -192,6 +192,4 @@ class HurdlesVectorEnv(QuadpilotVectorEnv):
 
     {_OPTIONS_DOC}"""
 
-    name = "Hurdles-v0"
-    make_task = HurdlesTask
-    defaults = DEFAULTS
+    single = HurdlesEnv

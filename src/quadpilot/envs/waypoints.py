@@ -146,6 +146,4 @@ class WaypointsVectorEnv(QuadpilotVectorEnv):
 
     {_OPTIONS_DOC}"""
 
-    name = "Waypoints-v0"
-    make_task = WaypointsTask
-    defaults = DEFAULTS
+    single = WaypointsEnv
