@@ -23,6 +23,7 @@ nav:
   - Sensors and estimation: sensors.md
   - Guidance and avoidance: guidance.md
   - File formats: formats.md
+  - The 3-D replay: view.md
   - Sweeps and batches: sweeps.md
   - Sweeps on a Dask cluster: cluster.md
   - Reinforcement learning: envs.md

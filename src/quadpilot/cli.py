@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import numpy as np
 import pydantic
@@ -438,13 +438,21 @@ def fly(
     ] = False,
     sensors: SensorsOption = None,
     estimator: EstimatorOption = None,
+    view: Annotated[
+        bool, typer.Option("--view", help="Also write view.html, the 3-D replay (needs "
+                                          "quadpilot[view]).")
+    ] = False,
 ) -> None:
     """The ``fly`` command (help above)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from quadpilot.view import require_plotly, write_scene
+
     with _bad_input_is_one_line(scenario):
         if parquet:
             require_parquet()
+        if view:
+            require_plotly()
         plan = _with_sensing(load_scenario(scenario), sensors, estimator)
         folder_path = out if out is not None else Path("quadpilot-out") / plan.name
         with staged_directory(folder_path, force=force) as folder:
@@ -462,11 +470,14 @@ def fly(
                 summary = mission.summary()
                 write_json(folder / "summary.json", summary)
                 _write_flight(mission.flight, folder, parquet)
+                write_scene(mission, folder)
             not_drawn: list[str] = []
             stopped = mission.status == "interrupted" or pressed()
             if not stopped:
                 try:
                     not_drawn = _draw_figures(mission, folder)
+                    if view:
+                        not_drawn += _draw_view(mission, summary, folder)
                 except KeyboardInterrupt:  # the figures drawn so far are whole and kept
                     stopped = True
     table = Table("", "", show_header=False, box=None)
@@ -520,6 +531,17 @@ def _interrupt_held() -> Iterator[Callable[[], bool]]:
         yield lambda: bool(pressed)
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def _draw_view(mission: Mission, summary: dict[str, Any], folder: Path) -> list[str]:
+    """Write the 3-D replay; its failure is reported as a figure's is."""
+    from quadpilot.view import VIEW_FILE, scene_of, write_view
+
+    try:
+        write_view(scene_of(mission), mission.flight.table(), folder / VIEW_FILE, summary)
+    except Exception as error:  # one figure that cannot be drawn must not lose the others
+        return [f"{VIEW_FILE} not written: {error}"]
+    return []
 
 
 def _draw_figures(mission: Mission, folder: Path) -> list[str]:
@@ -618,6 +640,60 @@ def sweep(
     runs = "run" if counts.new == 1 else "runs"
     console.print(f"wrote {results} ({counts.new} new {runs}, {counts.failed} did not succeed); "
                   f"see {folder}/report.md", highlight=False)
+
+
+@app.command(help=(
+    "Write view.html in a fly output folder: an interactive 3-D replay of the flight (its track "
+    "coloured by speed, the hurdles, the planned route, a vehicle moved by a play button and a "
+    "time slider, linked time plots), one file that works offline; then open it. Needs "
+    "quadpilot[view]."
+))
+def view(
+    folder: Annotated[Path, typer.Argument(help="A quadpilot fly output folder.")],
+    open_page: Annotated[
+        bool, typer.Option("--open/--no-open", help="Open the page in the browser, or only "
+                                                     "print its path.")
+    ] = True,
+) -> None:
+    """The ``view`` command (help above)."""
+    import webbrowser
+
+    from quadpilot.view import view_folder
+
+    with _bad_input_is_one_line(str(folder)):
+        written = view_folder(folder)
+    console.print(f"wrote {written}", highlight=False)
+    if open_page and not webbrowser.open(written.resolve().as_uri()):
+        console.print("no browser to open it with: open the file above", highlight=False)
+
+
+@app.command(help=(
+    "Render a fly output folder's replay as a video (the 3-D scene with the vehicle at its "
+    "attitude, and the altitude against time): .gif (nothing more needed) or .mp4 (needs "
+    "quadpilot[video]), at --speed times real time."
+))
+def animate(
+    folder: Annotated[Path, typer.Argument(help="A quadpilot fly output folder.")],
+    out: Annotated[Path, typer.Option(help="The video: flight.gif or flight.mp4.")],
+    speed: Annotated[float, typer.Option(help="Times real time.")] = 5.0,
+    fps: Annotated[int, typer.Option(help="Frames a second of video, 1 to 60.")] = 20,
+) -> None:
+    """The ``animate`` command (help above)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from quadpilot.animate import animate_folder
+
+    with _bad_input_is_one_line(str(folder)), Progress(
+            TextColumn("[bold]animating"), BarColumn(),
+            TextColumn("{task.completed}/{task.total} frames"), TimeElapsedColumn(),
+            console=console, transient=True, disable=not console.is_terminal) as bar:
+        task = bar.add_task("animate", total=None)
+        try:
+            written = animate_folder(folder, out, speed, fps, progress=lambda done, total:
+                                     bar.update(task, completed=done, total=total))
+        except KeyboardInterrupt:
+            _fail(f"interrupted: {out} not written", EXIT_INTERRUPTED)
+    console.print(f"wrote {written}", highlight=False)
 
 
 @app.command(help="List the built-in controllers (scenario: controller: {preset: NAME}).")
