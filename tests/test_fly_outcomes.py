@@ -150,7 +150,7 @@ def test_a_figure_that_fails_is_reported_and_the_other_files_kept(
     assert err == ("quadpilot: time.png not drawn: RuntimeError: no fonts (the other files are "
                    "written)\n")
     assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
-        "flight.csv", "summary.json", "track.png", "track3d.png"]
+        "flight.csv", "scene.json", "summary.json", "track.png", "track3d.png"]
     assert _summary(tmp_path / "run")["status"] == "completed"
 
 
@@ -212,7 +212,7 @@ def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "interrupted after the flight (completed)" in err, err
     assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
-        "flight.csv", "summary.json"]
+        "flight.csv", "scene.json", "summary.json"]
     rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
     assert len(rows) == 1 + round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001) + 1
     assert _summary(tmp_path / "run")["status"] == "completed"
@@ -231,7 +231,7 @@ def test_ctrl_c_while_the_figures_are_drawn_keeps_the_files(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not every figure is drawn" in err, err
     names = sorted(path.name for path in (tmp_path / "run").iterdir())
-    assert names[:2] == ["flight.csv", "summary.json"] and "time.png" not in names
+    assert names[:3] == ["flight.csv", "scene.json", "summary.json"] and "time.png" not in names
 
 
 def test_ctrl_c_while_the_command_line_loads_is_one_line(

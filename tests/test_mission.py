@@ -167,7 +167,7 @@ def test_fly_from_the_shell_writes_everything(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     folder = tmp_path / "quadpilot-out" / "paper-square"
     assert sorted(p.name for p in folder.iterdir()) == [
-        "flight.csv", "summary.json", "time.png", "track.png", "track3d.png"]
+        "flight.csv", "scene.json", "summary.json", "time.png", "track.png", "track3d.png"]
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["scenario"] == "paper-square" and summary["reached_all_waypoints"]
     data = np.loadtxt(folder / "flight.csv", delimiter=",", skiprows=1)

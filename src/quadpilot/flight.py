@@ -16,7 +16,7 @@ from quadpilot.core import state as S
 from quadpilot.core.loop import AGG_TOUCHDOWN_SPEED, AGG_TOUCHDOWN_STEP
 from quadpilot.environment import Environment
 from quadpilot.errors import QuadpilotError
-from quadpilot.io import atomic_write
+from quadpilot.io import atomic_write, write_csv
 from quadpilot.vehicle import Vehicle
 
 CORE_COLUMNS = (
@@ -115,20 +115,15 @@ class Flight:
         return {name: self.column(name) for name in self.columns()}
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write the log as CSV with a header row; SI units, angles in radians.
+        """Write the log as CSV with a header row (the names of :meth:`columns`, in order); SI
+        units, angles in radians.
 
-        The file appears complete or not at all.  Numbers are written with 17 significant digits, so
-        reading them back gives the same floats.
+        The file appears complete or not at all.  Each number is written in the shortest form that
+        reads back as the same float (``620.5047874715939``, ``-0``, ``1e-7``, ``nan``), so reading
+        the file back (``float()``, ``np.loadtxt``, pandas' round-trip parser) gives the values of
+        :meth:`table` exactly, the sign of zero included (:func:`quadpilot.io.write_csv`).
         """
-        names = self.columns()
-        data = np.column_stack([self.column(name).astype(np.float64) for name in names])
-
-        def write(temporary: Path) -> None:
-            with open(temporary, "w", encoding="utf-8", newline="\n") as handle:
-                np.savetxt(handle, data, fmt="%.17g", delimiter=",", header=",".join(names),
-                           comments="")
-
-        return atomic_write(path, write)
+        return write_csv(path, self.table())
 
     def to_pandas(self) -> Any:
         """The log as a pandas DataFrame indexed by time; needs pandas."""

@@ -8,12 +8,16 @@ swapped in whole at the end.
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
+from io import StringIO
 from pathlib import Path
+
+import numpy as np
 
 from quadpilot.errors import InputError
 
@@ -127,6 +131,43 @@ def _remove_empty(created: list[Path]) -> None:
     for folder in created:
         with contextlib.suppress(OSError):
             folder.rmdir()
+
+
+def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> Path:
+    """Write ``columns`` (name to (n,) array, in order) as CSV with a header row, complete or not
+    at all (:func:`atomic_write`).
+
+    Every value is written as a float64 in the shortest form that reads back as the same float64
+    (``620.5047874715939``, ``-0``, ``1e-7``, ``0.00001``, ``nan``, ``inf``, ``-inf``), so
+    ``float()``, ``np.loadtxt`` or pyarrow give back the very values, the sign of zero included
+    (pandas too with its round-trip parser, the only one from pandas 3.1); only the sign and
+    payload of a NaN are not kept.  The header holds the names as they are
+    (quoted only where a name holds a comma, a quote or a line break).  pyarrow's CSV writer
+    formats the numbers: several times faster than ``np.savetxt``.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    names = list(columns)
+    # Arrow arrays over the columns' own memory; pa.array() would import pandas first (0.3 s)
+    arrays = []
+    for values in columns.values():
+        data = np.asarray(values, dtype=np.float64)
+        if data.ndim != 1:
+            raise ValueError(f"write_csv: a column must have shape (n,), not {data.shape}")
+        data = np.ascontiguousarray(data)
+        arrays.append(pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(data)]))
+    table = pa.Table.from_arrays(arrays, names=names)
+    header = StringIO()
+    csv.writer(header, lineterminator="\n").writerow(names)
+
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as handle:
+            handle.write(header.getvalue().encode("utf-8"))
+            pa_csv.write_csv(table, handle,
+                             write_options=pa_csv.WriteOptions(include_header=False))
+
+    return atomic_write(path, write)
 
 
 def write_json(path: str | os.PathLike[str], data: object) -> Path:
