@@ -29,9 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import scipy.optimize
-import scipy.sparse
-import scipy.sparse.linalg
 import shapely
 
 __all__ = ["Trajectory", "plan", "solve", "thinned"]
@@ -274,6 +271,9 @@ class _Group:
             right_side[:, column] = -np.bincount(
                 self.coupling_rows, weights=coupling * known[self.coupling_columns, axis],
                 minlength=self.count) * jacobi
+        import scipy.sparse  # here, not at import: scipy costs 0.5 s, and most flights
+        import scipy.sparse.linalg  # plan no minimum-snap trajectory
+
         matrix = scipy.sparse.csc_matrix((data, self.indices, self.indptr),
                                          shape=(self.count, self.count))
         scaled = np.asarray(scipy.sparse.linalg.spsolve(matrix, right_side,
@@ -668,6 +668,8 @@ def _refined(system: _System, times: FloatArray, limits: _Limits,
             away = _chord_distances(route, samples).max(axis=1)
             margin = np.concatenate([margin, 1.0 - away / (CORRIDOR_SHARE * width)])
         return np.where(np.isfinite(margin), margin, -1.0)
+
+    import scipy.optimize  # here, not at import (see _Group.solve)
 
     with np.errstate(all="ignore"):
         result = scipy.optimize.minimize(
