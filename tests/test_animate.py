@@ -47,10 +47,11 @@ def test_a_gif_has_a_frame_for_each_time_shown_and_the_vehicle_moves(hop_folder:
     out = animate.animate_folder(hop_folder, tmp_path / "hop.gif", speed=8.0, fps=5)
     t = view.read_log(hop_folder / "flight.csv")["t"]
     with Image.open(out) as image:
-        assert image.n_frames == len(animate.frame_times(t, 8.0, 5))
+        frames = int(getattr(image, "n_frames", 1))  # a GIF's; not on every image kind
+        assert frames == len(animate.frame_times(t, 8.0, 5))
         image.seek(0)
         first = np.asarray(image.convert("RGB"))
-        image.seek(image.n_frames - 1)
+        image.seek(frames - 1)
         last = np.asarray(image.convert("RGB"))
     assert first.shape == (560, 1000, 3) and np.mean(first != last) > 0.001
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hop.gif"]  # nothing half-written

@@ -66,7 +66,7 @@ def test_the_vehicle_is_drawn_with_its_arms_at_its_attitude() -> None:
     yawed = view.rotations({"roll": np.array([0.0]), "pitch": np.array([0.0]),
                             "yaw": np.array([math.pi / 2])}, np.array([0]))[0]
     east, north, up = view.vehicle_lines([10.0, 20.0, 5.0], yawed, 1.0)
-    tips = [(east[k], north[k], up[k]) for k in (1, 4, 7, 10)]
+    tips = np.array([(east[k], north[k], up[k]) for k in (1, 4, 7, 10)], dtype=np.float64)
     assert np.allclose(tips, [(21.0, 10.0, 5.0), (20.0, 9.0, 5.0), (19.0, 10.0, 5.0),
                               (20.0, 11.0, 5.0)])
     # pitched nose up 30°: the front arm's tip rises by sin 30°

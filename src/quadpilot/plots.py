@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -35,6 +36,22 @@ def save_figure(figure: Any, path: str | os.PathLike[str]) -> Path:
         _pyplot().close(figure)
 
 
+def _tight_layout(figure: Any, best: Sequence[Any] = ()) -> None:
+    """``figure.tight_layout()``, then each legend of ``best`` (placed ``loc="best"`` inside
+    its axes, so that it does not move the layout) pinned where it is best in the axes as laid
+    out: its place is searched for once, not again and again as the figure is drawn (each
+    search a pass over every point of every line)."""
+    for legend in best:
+        legend.set_in_layout(False)
+    figure.tight_layout()
+    renderer = figure.canvas.get_renderer() if best else None
+    for legend in best:
+        box = legend.get_window_extent(renderer)  # the best place in the axes as laid out
+        anchor = legend.get_bbox_to_anchor()
+        legend.set_loc(((box.x0 - anchor.x0) / anchor.width,
+                        (box.y0 - anchor.y0) / anchor.height))
+
+
 def _shade_saturation(axes: Any, t: np.ndarray, saturated: np.ndarray) -> None:
     flagged = saturated > 0.5
     if not np.any(flagged):
@@ -46,9 +63,40 @@ def _shade_saturation(axes: Any, t: np.ndarray, saturated: np.ndarray) -> None:
                      label="saturated" if first == starts[0] else None)
 
 
+# the rotors in the rotor panels of the step figures: a step about one axis leaves rotors equal
+# (1 and 3 on one arm, 2 and 4 on the other; all four in a climb), so each is drawn so that it
+# shows over the one it may equal: Ω1 wide and pale, Ω2 narrower over it, Ω3 and Ω4 dashed over
+# both, their dashes in each other's gaps
+ROTOR_STYLES: tuple[dict[str, Any], ...] = (
+    {"lw": 4.0, "ls": "-", "alpha": 0.5, "zorder": 2},
+    {"lw": 2.0, "ls": "-", "alpha": 0.9, "zorder": 2.1},
+    {"lw": 1.2, "ls": (0.0, (3.0, 3.0)), "zorder": 3},
+    {"lw": 1.2, "ls": (3.0, (3.0, 3.0)), "zorder": 3.1},
+)
+
+
+def _equal_throughout(first: np.ndarray, second: np.ndarray) -> bool:
+    """Whether two rotor commands are equal at every row (to a millionth of the larger)."""
+    both = np.concatenate([first, second])
+    scale = max(1.0, float(np.max(np.abs(both[np.isfinite(both)]), initial=0.0)))
+    return bool(np.allclose(first, second, rtol=0.0, atol=1e-6 * scale, equal_nan=True))
+
+
+def rotor_labels(commands: Sequence[np.ndarray]) -> list[str]:
+    """The legend's names of the rotor commands (rad/s): ``"Ω3 = Ω1"`` for one equal throughout
+    to an earlier one (the first such)."""
+    labels = []
+    for k, command in enumerate(commands):
+        same = next((j for j in range(k) if _equal_throughout(commands[j], command)), None)
+        labels.append(f"Ω{k + 1}" if same is None else f"Ω{k + 1} = Ω{same + 1}")
+    return labels
+
+
 def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     """The step response in the style of the paper's Figs. 4–8, with its figures, and the rotor
-    commands below it (saturated stretches shaded)."""
+    commands below it (saturated stretches shaded, the rotor speed limit Ωmax drawn dotted); the
+    legends sit at mid-height on the right, where the response has settled at the reference's
+    end above or below them."""
     plt = _pyplot()
     flight = result.flight
     angle = result.axis in ATTITUDE_AXES
@@ -85,24 +133,31 @@ def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     summary = (f"rise time (10–90 %) {info.rise_time:.2f} s\n"
                f"overshoot {info.overshoot_percent:.2f} %\nsettling (2 %) {settling}\n"
                f"steady-state error {info.steady_state_error * scale:.2g} {unit}")
-    top.text(0.98, 0.05, summary, transform=top.transAxes, ha="right", va="bottom",
+    # on the side the response left: below the reference's end for a step up, above it for one
+    # down
+    up = result.size >= 0.0
+    top.text(0.98, 0.05 if up else 0.95, summary, transform=top.transAxes, ha="right",
+             va="bottom" if up else "top",
              bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.85})
     mode = "ideal actuators" if result.ideal else "rotor limits on"
     size = result.size * scale
     top.set_title(f"Step response of {result.axis} ({size:.4g} {unit} step, {mode})")
     top.set_ylabel(f"{result.axis} [{unit}]")
     top.grid(alpha=0.3)
-    top.legend(loc="upper right")
-    for k in range(4):
-        bottom.plot(flight.t, flight.column(f"omega{k + 1}_cmd"), lw=1, label=f"Ω{k + 1}")
+    top.legend(loc="center right")
+    commands = [flight.column(f"omega{k + 1}_cmd") for k in range(4)]
+    for k, (command, label) in enumerate(zip(commands, rotor_labels(commands), strict=True)):
+        bottom.plot(flight.t, command, color=f"C{k}", label=label, **ROTOR_STYLES[k])
     _shade_saturation(bottom, flight.t, flight.column("saturated"))
     top_speed = flight.vehicle.rotor_speed_max
     if top_speed is not None and not result.ideal:
-        bottom.axhline(top_speed, color="0.4", lw=0.8, ls=":")
+        bottom.axhline(top_speed, color="0.3", lw=1.0, ls=":",
+                       label=f"Ωmax {top_speed:.4g} rad/s")
     bottom.set_xlabel("time [s]")
     bottom.set_ylabel("rotor command [rad/s]")
     bottom.grid(alpha=0.3)
-    bottom.legend(loc="upper right", ncol=5, fontsize="small")
+    entries = len(bottom.get_legend_handles_labels()[1])
+    bottom.legend(loc="center right", ncol=(entries + 1) // 2, fontsize="small")
     figure.tight_layout()
     return save_figure(figure, path)
 
@@ -123,17 +178,21 @@ def _planned_route(mission: Mission) -> np.ndarray:
     return np.array([scenario.start, *scenario.positions], dtype=np.float64)
 
 
-def _draw_trajectories(axes: Any, mission: Mission, three_d: bool = False) -> None:
-    """The smooth trajectories a ``minimum_snap`` flight planned, sampled every 0.05 s."""
-    for index, trajectory in enumerate(mission.trajectories):
+def _trajectory_points(mission: Mission) -> list[np.ndarray]:
+    """The smooth trajectories a ``minimum_snap`` flight planned, each sampled every 0.05 s as
+    (n, 3) ``[x, y, altitude]``."""
+    samples = []
+    for trajectory in mission.trajectories:
         times = np.arange(0.0, trajectory.duration + 0.05, 0.05)
-        points = trajectory.evaluate(np.minimum(times, trajectory.duration))
-        label = "planned trajectory" if index == 0 else None
-        if three_d:
-            axes.plot(points[:, 1], points[:, 0], points[:, 2], color="tab:purple", lw=1,
-                      label=label)
-        else:
-            axes.plot(points[:, 1], points[:, 0], color="tab:purple", lw=1, label=label)
+        samples.append(np.asarray(trajectory.evaluate(np.minimum(times, trajectory.duration))))
+    return samples
+
+
+def _draw_trajectories(axes: Any, mission: Mission) -> None:
+    """The smooth trajectories a ``minimum_snap`` flight planned, on a map."""
+    for index, points in enumerate(_trajectory_points(mission)):
+        axes.plot(points[:, 1], points[:, 0], color="tab:purple", lw=1,
+                  label="planned trajectory" if index == 0 else None)
 
 
 def _draw_hurdles(axes: Any, mission: Mission) -> None:
@@ -219,7 +278,7 @@ def plot_track(mission: Mission, path: str | os.PathLike[str]) -> Path:
     track.set_ylabel("x (north) [m]")
     track.set_aspect("equal", adjustable="datalim")
     track.grid(alpha=0.3)
-    track.legend(loc="best", fontsize="small")
+    legend = track.legend(loc="best", fontsize="small")
     track.set_title(f"{mission.scenario.name}: trajectory tracking ({mission.status})")
     for row, (name, label) in enumerate((("roll", "roll"), ("pitch", "pitch")), start=1):
         axes = figure.add_subplot(grid[row])
@@ -228,7 +287,7 @@ def plot_track(mission: Mission, path: str | os.PathLike[str]) -> Path:
         axes.grid(alpha=0.3)
         if row == 2:
             axes.set_xlabel("time [s]")
-    figure.tight_layout()
+    _tight_layout(figure, [legend])
     return save_figure(figure, path)
 
 
@@ -247,16 +306,16 @@ def plot_time_history(mission: Mission, path: str | os.PathLike[str]) -> Path:
     height.plot(flight.t, flight.column("altitude_ref"), "k--", lw=1, label="reference")
     height.plot(flight.t, flight.altitude, "tab:blue", lw=1.5, label="altitude")
     height.set_ylabel("altitude [m]")
-    height.legend(loc="best", fontsize="small")
+    legends = [height.legend(loc="best", fontsize="small")]
     for name, colour in (("roll", "tab:blue"), ("pitch", "tab:orange"), ("yaw", "tab:green")):
         attitude.plot(flight.t, np.degrees(flight.column(name)), colour, lw=1.2, label=name)
     attitude.set_ylabel("attitude [deg]")
-    attitude.legend(loc="best", fontsize="small", ncol=3)
+    legends.append(attitude.legend(loc="best", fontsize="small", ncol=3))
     for k in range(4):
         rotors.plot(flight.t, flight.rotor_speeds[:, k], lw=1, label=f"Ω{k + 1}")
     _shade_saturation(rotors, flight.t, flight.column("saturated"))
     rotors.set_ylabel("rotor speed [rad/s]")
-    rotors.legend(loc="best", fontsize="small", ncol=5)
+    legends.append(rotors.legend(loc="best", fontsize="small", ncol=5))
     if wind is not None:
         air = panels[3]
         air.plot(flight.t, np.linalg.norm(wind, axis=1), "k", lw=1.3, label="speed")
@@ -264,46 +323,184 @@ def plot_time_history(mission: Mission, path: str | os.PathLike[str]) -> Path:
                                                  ("down", "tab:green"))):
             air.plot(flight.t, wind[:, column], colour, lw=0.9, label=name)
         air.set_ylabel("wind met [m/s]")
-        air.legend(loc="best", fontsize="small", ncol=4)
+        legends.append(air.legend(loc="best", fontsize="small", ncol=4))
     panels[-1].set_xlabel("time [s]")
     for axes in panels:
         axes.grid(alpha=0.3)
-    figure.tight_layout()
+    _tight_layout(figure, legends)
     return save_figure(figure, path)
+
+
+# how far above the highest point flown, planned or of a hurdle a sky-tall hurdle (height None)
+# is drawn, m
+SKY_TALL_MARGIN_M = 2.0
+HURDLE_FACE = (0.55, 0.55, 0.55, 0.25)  # RGBA: see-through
+HURDLE_EDGE = "0.35"
+
+
+def _equal_scale_limits(points: np.ndarray) -> list[tuple[float, float]]:
+    """Limits for each column of ``points`` (n, 3) that hold them with a small margin, each at
+    least a fifth as wide as the widest (and 1 m), widened about its middle: drawn in a box of
+    these spans, a metre is as long on every axis."""
+    low, high = np.min(points, axis=0), np.max(points, axis=0)
+    widest = float(np.max(high - low))
+    spans = np.maximum(high - low, max(1.0, 0.2 * widest))
+    middles = 0.5 * (low + high)
+    pad = 0.03 * float(np.max(spans))
+    return [(float(m - 0.5 * w - pad), float(m + 0.5 * w + pad))
+            for m, w in zip(middles, spans, strict=True)]
 
 
 def plot_3d(mission: Mission, path: str | os.PathLike[str]) -> Path:
-    """A 3-D view of the flown track, the planned route and the hurdles (as prisms)."""
+    """A 3-D view of the flown track, the planned route and the hurdles (as prisms, a sky-tall
+    one cut ``SKY_TALL_MARGIN_M`` above the highest point flown, planned or of another hurdle,
+    its cut edge dashed), drawn to scale: a metre is as long on every axis."""
     plt = _pyplot()
+    from matplotlib.patches import Patch
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # type: ignore[import-untyped]
+
     flight = mission.flight
+    scenario = mission.scenario
     route = _planned_route(mission)
+    trajectories = _trajectory_points(mission)
+    # drawn like the tracks: y (east) across, x (north) up the page, altitude up
+    flown = np.column_stack([flight.states[:, 1], flight.states[:, 0], flight.altitude])
+    flown = flown[np.all(np.isfinite(flown), axis=1)]
+    drawn = [flown, route[:, [1, 0, 2]], *(points[:, [1, 0, 2]] for points in trajectories)]
+    # a sky-tall hurdle reaches above everything else drawn, the hurdles of a height too
+    highest = max([float(np.max(points[:, 2])) for points in drawn if len(points)]
+                  + [float(hurdle.height) for hurdle in scenario.hurdles
+                     if hurdle.height is not None])
+    sky = highest + SKY_TALL_MARGIN_M
     figure = plt.figure(figsize=(8, 7))
     axes = figure.add_subplot(projection="3d")
-    scenario = mission.scenario
-    top = max(float(flight.altitude.max()), float(route[:, 2].max())) + 2.0
-    for hurdle in scenario.hurdles:
-        corners = np.array([*hurdle.vertices, hurdle.vertices[0]])
-        ceiling = hurdle.height if hurdle.height is not None else top
-        for z in (0.0, ceiling):
-            axes.plot(corners[:, 1], corners[:, 0], z, color="0.45", lw=1)
-        for corner in corners[:-1]:
-            axes.plot([corner[1]] * 2, [corner[0]] * 2, [0.0, ceiling], color="0.45", lw=1)
+    handles = []
+    for sky_tall in (True, False):
+        hurdles = [hurdle for hurdle in scenario.hurdles if (hurdle.height is None) == sky_tall]
+        for hurdle in hurdles:
+            corners = np.array([(east, north) for north, east in hurdle.vertices])
+            ceiling = sky if hurdle.height is None else float(hurdle.height)
+            ring = np.vstack([corners, corners[:1]])
+            sides = [[(*a, 0.0), (*b, 0.0), (*b, ceiling), (*a, ceiling)]
+                     for a, b in itertools.pairwise(ring)]
+            faces = sides + ([] if sky_tall else [[(*c, ceiling) for c in corners]])
+            axes.add_collection3d(Poly3DCollection(faces, facecolor=HURDLE_FACE, linewidths=0))
+            axes.plot(ring[:, 0], ring[:, 1], 0.0, color=HURDLE_EDGE, lw=1.0)
+            axes.plot(ring[:, 0], ring[:, 1], ceiling, color=HURDLE_EDGE, lw=1.0,
+                      ls="--" if sky_tall else "-")
+            for corner in corners:
+                axes.plot([corner[0]] * 2, [corner[1]] * 2, [0.0, ceiling], color=HURDLE_EDGE,
+                          lw=1.0)
+            drawn.append(np.column_stack([corners, np.full(len(corners), ceiling)]))
+        if hurdles:
+            label = (f"sky-tall {'hurdle' if len(hurdles) == 1 else 'hurdles'}, cut at "
+                     f"{sky:.3g} m" if sky_tall
+                     else "hurdle" if len(hurdles) == 1 else "hurdles")
+            handles.append(Patch(facecolor=HURDLE_FACE, edgecolor=HURDLE_EDGE,
+                                 ls="--" if sky_tall else "-", label=label))
     axes.plot(route[:, 1], route[:, 0], route[:, 2], "k--", lw=1, marker="o", ms=4,
               label="planned route")
-    _draw_trajectories(axes, mission, three_d=True)
+    for index, points in enumerate(trajectories):
+        axes.plot(points[:, 1], points[:, 0], points[:, 2], color="tab:purple", lw=1,
+                  label="planned trajectory" if index == 0 else None)
     axes.plot(flight.states[:, 1], flight.states[:, 0], flight.altitude, "tab:blue", lw=1.6,
               label="flown")
+    points = np.vstack(drawn)
+    ground = points[:1].copy()
+    ground[:, 2] = 0.0  # the box stands on the ground
+    limits = _equal_scale_limits(np.vstack([points, ground]))
+    axes.set_xlim(*limits[0])
+    axes.set_ylim(*limits[1])
+    axes.set_zlim(*limits[2])
+    axes.set_box_aspect([high - low for low, high in limits], zoom=0.95)
     axes.set_xlabel("y (east) [m]")
     axes.set_ylabel("x (north) [m]")
     axes.set_zlabel("altitude [m]")
-    axes.legend(loc="upper left", fontsize="small")
-    figure.tight_layout()
+    lines, labels = axes.get_legend_handles_labels()
+    axes.legend([*handles, *lines], [h.get_label() for h in handles] + labels, loc="upper left",
+                fontsize="small")
+    axes.set_title(f"{scenario.name}: the flight in 3-D, to scale ({mission.status})")
+    figure.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.95)
     return save_figure(figure, path)
+
+
+# the numbers of the inserted waypoints on Fig. 10: how far from their waypoints they are
+# written, outward from the nearest hurdle, how far apart along a row of them, and how close
+# two waypoints are (all in points, 1/72 in) before their numbers share a row
+LABEL_DISTANCE_PT = 20.0
+LABEL_SPACING_PT = 11.0
+LABEL_CLUSTER_PT = 14.0
+
+
+def _clusters(points: np.ndarray, reach: float) -> list[list[int]]:
+    """The indices of ``points`` (n, 2) in groups, two points in the same group when a chain of
+    points each within ``reach`` of the next joins them; each group and the groups in order."""
+    groups: list[list[int]] = []
+    for index, point in enumerate(points):
+        near = [group for group in groups
+                if np.min(np.hypot(*(points[group] - point).T)) <= reach]
+        merged = sorted({member for group in near for member in group} | {index})
+        groups = [group for group in groups if group not in near] + [merged]
+    return sorted(groups)
+
+
+def _label_inserted(axes: Any, mission: Mission, inserted: np.ndarray,
+                    metres_per_point: float) -> None:
+    """Number the inserted waypoints (``inserted``: (n, 2) east, north) 1, 2, ... in the order
+    inserted, each number joined to its waypoint by a thin leader line: waypoints closer than
+    ``LABEL_CLUSTER_PT`` share a row of numbers, across the way outward from the nearest hurdle,
+    ``LABEL_DISTANCE_PT`` out, in the order they lie along it (the leaders do not cross)."""
+    import shapely
+    from shapely.ops import nearest_points
+
+    footprints = [shapely.Polygon([(east, north) for north, east in hurdle.vertices])
+                  for hurdle in mission.scenario.hurdles]
+    route = _planned_route(mission)[:, [1, 0]]
+    anchors = []
+    for group in _clusters(inserted, LABEL_CLUSTER_PT * metres_per_point):
+        centre = inserted[group].mean(axis=0)
+        if footprints:
+            spot = shapely.Point(centre)
+            nearest = min(footprints, key=lambda footprint: footprint.distance(spot))
+            away = centre - np.array(nearest_points(nearest, spot)[0].coords[0])
+        else:
+            away = centre - route.mean(axis=0)
+        length = float(np.hypot(*away))
+        outward = away / length if length > 0.0 else np.array([-1.0, 0.0])
+        across = np.array([-outward[1], outward[0]])
+        order = sorted(group, key=lambda k: float((inserted[k] - centre) @ across))
+        for place, k in enumerate(order):
+            spread = (place - 0.5 * (len(order) - 1)) * LABEL_SPACING_PT
+            # in points from the waypoint: to the group's centre, then out and along the row
+            offset = ((centre - inserted[k]) / metres_per_point + outward * LABEL_DISTANCE_PT
+                      + across * spread)
+            axes.annotate(str(k + 1), inserted[k], xytext=tuple(offset),
+                          textcoords="offset points", ha="center", va="center",
+                          fontsize="small", color="darkgreen",
+                          # from near the number (not clipped to its box: that is slow)
+                          arrowprops={"arrowstyle": "-", "color": "tab:green", "lw": 0.7,
+                                      "patchA": None, "shrinkA": 5.0, "shrinkB": 2.0})
+            anchors.append(inserted[k] + offset * metres_per_point)
+    # the numbers inside the axes, with room for a number around each
+    room = 0.7 * LABEL_SPACING_PT * metres_per_point
+    anchors_array = np.array(anchors)
+    axes.update_datalim(np.vstack([anchors_array - room, anchors_array + room]))
+    axes.autoscale_view()
+
+
+def _metres_per_point(axes: Any, extent: np.ndarray) -> float:
+    """About how many metres a point (1/72 in) is on ``axes`` drawn to an equal aspect, for
+    data spanning ``extent`` (east, north; m) with the default margins."""
+    width, height = axes.get_figure().get_size_inches() * axes.get_position().size * 72.0
+    margin = 1.0 + 2.0 * 0.05
+    return float(max(extent[0] * margin / width, extent[1] * margin / height, 1e-9))
 
 
 def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """The paper's Fig. 10: the x-y track, the hurdles and their outlines grown by the clearance,
-    the planned route, where hurdles were detected and the waypoints the avoider inserted."""
+    the planned route, where hurdles were detected and what the vehicle looked at then (the
+    paper's method's look-ahead), and the waypoints the avoider inserted, numbered in the order
+    inserted."""
     plt = _pyplot()
     flight = mission.flight
     scenario = mission.scenario
@@ -317,18 +514,25 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     axes.plot(route[:, 1], route[:, 0], "k--", lw=1, marker="o", ms=5, label="planned route")
     _draw_trajectories(axes, mission)
     axes.plot(flight.states[:, 1], flight.states[:, 0], "tab:blue", lw=1.8, label="flown")
-    if mission.inserted:
-        inserted = np.array(mission.inserted)
-        axes.plot(inserted[:, 1], inserted[:, 0], "D", color="tab:green", ms=6,
-                  label="inserted waypoints")
     if mission.detections:
         seen = np.array([d.position[:2] for d in mission.detections])
         axes.plot(seen[:, 1], seen[:, 0], "*", color="tab:orange", ms=13, label="detection")
-        for detection in mission.detections:
-            if detection.lookahead is not None:
-                axes.plot([detection.position[1], detection.lookahead[1]],
-                          [detection.position[0], detection.lookahead[0]], color="tab:orange",
-                          lw=1)
+        looked = [(d.position, d.lookahead) for d in mission.detections
+                  if d.lookahead is not None]
+        for index, (position, lookahead) in enumerate(looked):
+            axes.plot([position[1], lookahead[1]], [position[0], lookahead[0]], color="tab:orange",
+                      lw=2.2, alpha=0.8, marker="o", ms=3.5, markevery=[1],
+                      label="look-ahead at a detection" if index == 0 else None)
+    if mission.inserted:
+        inserted = np.array(mission.inserted)[:, [1, 0]]
+        # small, edged in white, so that waypoints a few centimetres apart stay apart
+        axes.plot(inserted[:, 0], inserted[:, 1], "D", color="tab:green", ms=3.5, mec="white",
+                  mew=0.6, zorder=4)
+        axes.plot([], [], "D", color="tab:green", ms=6,  # in the legend, as large as the rest
+                  label=f"inserted waypoints 1–{len(inserted)}" if len(inserted) > 1
+                  else "inserted waypoint")
+        extent = np.ptp(np.vstack([axes.dataLim.get_points(), inserted]), axis=0)
+        _label_inserted(axes, mission, inserted, _metres_per_point(axes, extent))
     contact = mission.contact
     if contact is not None and contact.hurdle:
         axes.plot(contact.position[1], contact.position[0], "X", color="tab:red", ms=11,
@@ -337,14 +541,14 @@ def plot_avoidance(mission: Mission, path: str | os.PathLike[str]) -> Path:
     axes.set_ylabel("x (north) [m]")
     axes.set_aspect("equal", adjustable="datalim")
     axes.grid(alpha=0.3)
-    axes.legend(loc="best", fontsize="small")
+    legend = axes.legend(loc="best", fontsize="small", ncol=2)
     clearance = mission.min_clearance_m
     shown = "n/a" if clearance is None else f"{clearance:.2f} m"
     hit = (f", CRASHED into {contact.hurdle!r}" if contact is not None and contact.hurdle
            else "")
     axes.set_title(f"{scenario.name}: hurdle avoidance ({scenario.avoidance.method}), "
                    f"min clearance {shown}{hit}")
-    figure.tight_layout()
+    _tight_layout(figure, [legend])
     return save_figure(figure, path)
 
 
@@ -523,10 +727,10 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
     RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
     folder = Path(folder)
-    thin = _thinned(mission)
+    thin = _thinned(mission)  # once, for every figure
     draws = [(name, draw, thin) for name, draw in MISSION_FIGURES.items()]
-    if mission.scenario.hurdles:  # drawn from the whole log: the detections are in it
-        draws.append(("avoidance.png", plot_avoidance, mission))
+    if mission.scenario.hurdles:  # the detections and insertions are the mission's, not the log's
+        draws.append(("avoidance.png", plot_avoidance, thin))
     flown_on_estimate = mission.scenario.estimator.type != "ideal"  # (else it is the truth)
     if flown_on_estimate and ESTIMATE_CHANNEL in mission.flight.channels:
         draws += [("estimation.png", plot_estimation, thin),
@@ -542,8 +746,9 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     return paths
 
 
-HISTOGRAM_COLUMNS = (("min_clearance_m", "minimum clearance to a hurdle [m]"),
-                     ("rms_cross_track_m", "RMS cross-track error [m]"))
+# the sweep's histograms: each column and what it is (its values in m)
+HISTOGRAM_COLUMNS = (("min_clearance_m", "minimum clearance to a hurdle"),
+                     ("rms_cross_track_m", "RMS cross-track error"))
 CELLS_FIGURE = "cells.png"
 # every figure a sweep report may link (its folder is cleared of them by --force)
 SWEEP_FIGURES = (*(f"{column}.png" for column, _ in HISTOGRAM_COLUMNS), CELLS_FIGURE)
@@ -558,15 +763,28 @@ def _column_values(rows: Sequence[Mapping[str, str]], column: str) -> list[float
     return [float(row[column]) for row in rows if row.get(column) not in (None, "")]
 
 
+def length_unit(values: Sequence[float]) -> tuple[str, float]:
+    """The unit to show lengths ``values`` (m) in, and how many of it a metre is: m when the
+    largest is at least 0.1 m, mm down to 0.1 mm, µm below that."""
+    largest = max((abs(value) for value in values if math.isfinite(value)), default=0.0)
+    if largest >= 0.1 or largest == 0.0:
+        return "m", 1.0
+    return ("mm", 1e3) if largest >= 1e-4 else ("µm", 1e6)
+
+
 def sweep_figures(rows: list[dict[str, str]], folder: Path,
                   cells: Sequence[tuple[Sequence[str], Sequence[Mapping[str, str]]]] | None = None,
                   cell_paths: Sequence[str] = ()) -> list[str]:
     """A sweep's figures, written into ``folder``; their file names.
 
-    Histograms of the clearance and the tracking error over every run; with ``cells`` (a grid
-    sweep's cells, each its values as text, one per path of ``cell_paths``, and its rows)
-    also ``cells.png``, box plots comparing the cells (see :func:`plot_sweep_cells`)."""
+    Histograms of the clearance and the tracking error over every run, each in the unit that
+    suits its values (m, mm or µm, see :func:`length_unit`), titled with the number of runs and
+    their median; with ``cells`` (a grid sweep's cells, each its values as text, one per path of
+    ``cell_paths``, and its rows) also ``cells.png``, box plots comparing the cells (see
+    :func:`plot_sweep_cells`)."""
     plt = _pyplot()
+    from matplotlib.ticker import MaxNLocator
+
     written = []
     if cells is not None and plot_sweep_cells(cells, cell_paths, folder / CELLS_FIGURE):
         written.append(CELLS_FIGURE)
@@ -574,11 +792,19 @@ def sweep_figures(rows: list[dict[str, str]], folder: Path,
         values = _column_values(rows, column)
         if not values:
             continue
+        unit, per_metre = length_unit(values)
+        shown = np.asarray(values) * per_metre
         figure, axes = plt.subplots(figsize=(6, 4))
-        axes.hist(values, bins=min(30, max(5, len(values) // 5)), color="tab:blue")
-        axes.set_xlabel(label)
+        axes.hist(shown, bins=min(30, max(5, len(values) // 5)), color="tab:blue",
+                  edgecolor="white", linewidth=0.6)
+        axes.set_xlabel(f"{label} [{unit}]")
         axes.set_ylabel("runs")
+        axes.yaxis.set_major_locator(MaxNLocator(integer=True))
         axes.grid(alpha=0.3)
+        axes.set_axisbelow(True)
+        runs = f"{len(values)} run{'s' if len(values) != 1 else ''}"
+        axes.set_title(f"{label[0].upper()}{label[1:]}: {runs}, median "
+                       f"{float(np.median(shown)):.3g} {unit}", fontsize="medium")
         figure.tight_layout()
         name = f"{column}.png"
         save_figure(figure, folder / name)
