@@ -109,7 +109,7 @@ def test_the_page_has_the_track_by_speed_the_hurdles_and_a_frame_a_quarter_secon
     figure = view.build_figure(view.scene_of(paper_hurdle), table, paper_hurdle.summary())
     names = [trace.name for trace in figure.data]
     for expected in ("ground", "hurdle wall (sky-tall)", "grown by 1 m", "planned route",
-                     "inserted waypoints", "flown (coloured by speed)"):
+                     "inserted waypoints (6)", "flown (coloured by speed)"):
         assert expected in names
     assert any(name.startswith("mean wind") for name in names if name) is False  # still air
     track = figure.data[names.index("flown (coloured by speed)")]
@@ -127,6 +127,23 @@ def test_the_page_has_the_track_by_speed_the_hurdles_and_a_frame_a_quarter_secon
     arms = frame.data[0]
     assert arms.x[0] == pytest.approx(table["y"][row]) and arms.y[0] == pytest.approx(
         table["x"][row]) and arms.z[0] == pytest.approx(table["altitude"][row])
+
+
+def test_a_sky_tall_hurdle_is_drawn_above_every_other() -> None:
+    scene = {"hurdles": [{"vertices": [[0, 0], [1, 0], [1, 1]], "height": None},
+                         {"vertices": [[3, 0], [4, 0], [4, 1]], "height": 14.0}]}
+    assert view.sky_top(scene, highest=10.0) == 14.0 + view.SKY_MARGIN
+    assert view.sky_top(scene, highest=20.0) == 20.0 + view.SKY_MARGIN
+
+
+def test_a_log_cut_short_at_a_row_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "hop.yaml").write_text(CONCAVE, encoding="utf-8")
+    assert run("fly", "hop.yaml", "--out", "out", cwd=tmp_path).returncode == 0
+    log = tmp_path / "out" / "flight.csv"
+    log.write_text("".join(log.read_text().splitlines(keepends=True)[:2000]))
+    result = run("view", "out", "--no-open", cwd=tmp_path)
+    assert result.returncode == 2 and "the log is cut short" in result.stderr
+    assert not (tmp_path / "out" / "view.html").exists()
 
 
 def test_a_windy_flight_shows_its_mean_wind(tmp_path: Path) -> None:
@@ -165,7 +182,7 @@ def test_fly_view_writes_the_replay_and_view_rewrites_it(tmp_path: Path) -> None
 
 
 @pytest.mark.parametrize(("setup", "message"), [
-    ("nothing", "nowhere: not a folder"),
+    ("nothing", "nowhere: not found"),
     ("empty", "has no scene.json: not a quadpilot fly folder"),
     ("sweep", "a sweep's folder: its replay is not built yet"),
     ("bad-scene", "scene.json: not readable JSON"),

@@ -22,12 +22,10 @@ import numpy as np
 from quadpilot.errors import InputError
 from quadpilot.io import atomic_write
 from quadpilot.view import (
-    SCENE_FILE,
-    SKY_MARGIN,
     VEHICLE_SHARE,
-    read_log,
-    read_scene,
+    read_fly_folder,
     rotations,
+    sky_top,
     vehicle_lines,
 )
 
@@ -71,6 +69,8 @@ def animate(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
         raise InputError(f"--speed must be a positive number, not {speed!r}")
     if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= 60:
         raise InputError(f"--fps must be a whole number from 1 to 60, not {fps!r}")
+    if not path.parent.is_dir():
+        raise InputError(f"--out {path}: no folder {path.parent} to write it in")
     writer = _mp4_writer(fps) if suffix == ".mp4" else None
     t = np.asarray(table["t"], dtype=np.float64)
     if len(t) == 0:
@@ -96,7 +96,7 @@ def animate(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
                                           np.zeros(len(h["vertices"]))]) for h in hurdles]])
     low, high = every.min(axis=0), every.max(axis=0)
     span = float(max(np.ptp(every, axis=0).max(), 1.0))
-    sky = float(max(high[2], 0.0)) + SKY_MARGIN
+    sky = sky_top(scene, float(high[2]))
     arm = max(float(scene.get("arm_length", 0.2)), VEHICLE_SHARE * span)
     turned = rotations(table, rows)
     figure = plt.figure(figsize=(10, 5.6), dpi=100)
@@ -185,11 +185,5 @@ def animate_folder(folder: str | os.PathLike[str], out: str | os.PathLike[str],
                    speed: float = 5.0, fps: int = 20,
                    progress: Callable[[int, int], None] | None = None) -> Path:
     """The video of a ``quadpilot fly`` output folder (its ``scene.json`` and ``flight.csv``)."""
-    root = Path(folder)
-    if not root.is_dir():
-        raise InputError(f"{root}: not a folder")
-    if not (root / SCENE_FILE).is_file():
-        raise InputError(f"{root}: has no {SCENE_FILE}: not a quadpilot fly folder, or one "
-                         f"written before the replay existed (fly it again)")
-    scene = read_scene(root / SCENE_FILE)
-    return animate(scene, read_log(root / "flight.csv"), out, speed, fps, progress)
+    scene, table, _ = read_fly_folder(folder)
+    return animate(scene, table, out, speed, fps, progress)

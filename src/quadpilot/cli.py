@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -693,6 +694,12 @@ def animate(
                                      bar.update(task, completed=done, total=total))
         except KeyboardInterrupt:
             _fail(f"interrupted: {out} not written", EXIT_INTERRUPTED)
+        except subprocess.CalledProcessError as error:  # the encoder (ffmpeg) stopped
+            # Ctrl-C reaches ffmpeg too, which stops first (exit 255): that is the interrupt
+            if error.returncode in (255, -signal.SIGINT):
+                _fail(f"interrupted: {out} not written", EXIT_INTERRUPTED)
+            _fail(f"{out}: the video encoder failed (exit {error.returncode}); not written",
+                  EXIT_FLIGHT_FAILED)
     console.print(f"wrote {written}", highlight=False)
 
 

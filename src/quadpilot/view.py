@@ -86,6 +86,13 @@ def write_scene(mission: Mission, folder: str | os.PathLike[str]) -> Path:
     return write_json(Path(folder) / SCENE_FILE, scene_of(mission))
 
 
+def sky_top(scene: Mapping[str, Any], highest: float) -> float:
+    """Where a sky-tall hurdle is drawn to: :data:`SKY_MARGIN` above the highest point flown or
+    planned (``highest``) and above every hurdle that has a height."""
+    tops = [float(h["height"]) for h in scene.get("hurdles", []) if h.get("height") is not None]
+    return max([highest, 0.0, *tops]) + SKY_MARGIN
+
+
 def _plotly() -> Any:
     try:
         import plotly.graph_objects as go
@@ -224,7 +231,7 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
                         for name in ("u", "v", "w")))
     panels = _time_panels(table, rows)
     figure = make_subplots(
-        rows=len(panels), cols=2, column_widths=[0.62, 0.38], horizontal_spacing=0.06,
+        rows=len(panels), cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.09,
         vertical_spacing=0.05, shared_xaxes=True,
         specs=[[{"type": "scene", "rowspan": len(panels)}, {"type": "xy"}],
                *[[None, {"type": "xy"}] for _ in panels[1:]]],
@@ -241,7 +248,7 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
         every = np.vstack([every, np.column_stack([corners, np.zeros(len(corners))])])
     low, high = every.min(axis=0), every.max(axis=0)
     span = float(max(np.ptp(every[:, :2], axis=0).max(), 1.0))
-    sky = float(max(high[2], 0.0)) + SKY_MARGIN
+    sky = sky_top(scene, float(high[2]))
     # the ground, a little wider than everything on it
     margin = 0.08 * span
     figure.add_trace(go.Mesh3d(
@@ -273,15 +280,16 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
                           dtype=np.float64).reshape(-1, 3)
     if len(inserted):
         figure.add_trace(go.Scatter3d(
-            x=inserted[:, 1], y=inserted[:, 0], z=inserted[:, 2], mode="markers+text",
+            x=inserted[:, 1], y=inserted[:, 0], z=inserted[:, 2], mode="markers",
             marker={"symbol": "diamond", "size": 5, "color": "green"},
-            text=[str(k + 1) for k in range(len(inserted))], textposition="top center",
-            name="inserted waypoints"), row=1, col=1)
+            hovertext=[f"inserted waypoint {k + 1}" for k in range(len(inserted))],
+            hoverinfo="text", name=f"inserted waypoints ({len(inserted)})"), row=1, col=1)
     figure.add_trace(go.Scatter3d(
         x=y[rows], y=x[rows], z=altitude[rows], mode="lines",
-        line={"color": speed[rows], "colorscale": "Viridis", "width": 5,
-              "colorbar": {"title": {"text": "speed [m/s]"}, "x": 0.56, "y": 0.02,
-                           "yanchor": "bottom", "len": 0.45, "thickness": 14}},
+        line={"color": speed[rows].tolist(), "colorscale": "Viridis", "width": 5,
+              "colorbar": {"title": {"text": "speed [m/s]", "side": "right"},
+                           "orientation": "h", "x": 0.02, "xanchor": "left", "y": 0.99,
+                           "yanchor": "top", "len": 0.3, "thickness": 10}},
         customdata=np.column_stack([t[rows], speed[rows]]),
         hovertemplate="t %{customdata[0]:.2f} s<br>speed %{customdata[1]:.2f} m/s"
                       "<extra>flown</extra>", name="flown (coloured by speed)"), row=1, col=1)
@@ -289,7 +297,8 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
     if contact is not None:
         figure.add_trace(go.Scatter3d(
             x=[contact[1]], y=[contact[0]], z=[contact[2]], mode="markers",
-            marker={"symbol": "x", "size": 8, "color": "red"}, name="contact"), row=1, col=1)
+            marker={"symbol": "diamond", "size": 9, "color": "red",
+                    "line": {"color": "black", "width": 2}}, name="contact"), row=1, col=1)
     wind = scene.get("mean_wind")
     if wind is not None:
         north, east, down = wind["north"], wind["east"], wind["down"]
@@ -317,7 +326,7 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
         nose = turned[k] @ np.array([arm, 0.0, 0.0])
         return [go.Scatter3d(x=east, y=north, z=up, mode="lines",
                              line={"color": "black", "width": 9},
-                             name=f"vehicle (arms drawn ×{scale:.0f})"),
+                             name=f"vehicle (arms drawn ×{scale:.2g})"),
                 go.Scatter3d(x=[y[row] + nose[1]], y=[x[row] + nose[0]],
                              z=[altitude[row] - nose[2]], mode="markers",
                              marker={"size": 6, "color": "red"}, name="rotor 1 (front)")]
@@ -365,12 +374,17 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
         title += (f" — {summary.get('flight_time_s', float('nan')):.3g} s flown"
                   + ("" if clearance is None else f", min clearance {clearance:.2f} m"))
     figure.update_layout(
-        title={"text": title, "x": 0.01}, height=820, margin={"l": 10, "r": 10, "t": 60,
-                                                               "b": 10},
-        legend={"x": 0.0, "y": 1.0, "bgcolor": "rgba(255,255,255,0.7)", "font": {"size": 11}},
+        title={"text": title, "x": 0.01}, height=880, margin={"l": 40, "r": 10, "t": 60,
+                                                               "b": 90},
+        legend={"orientation": "h", "x": 0.0, "y": -0.1, "yanchor": "top",
+                "font": {"size": 11}},
         scene={"xaxis": {"title": {"text": "east [m]"}},
                "yaxis": {"title": {"text": "north [m]"}},
-               "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data"},
+               "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
+               # from farther than plotly's default, so that a long scene is all in view
+               "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
+               # off the page's left edge: the altitude axis's title would be cut there
+               "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}},
         updatemenus=[{"type": "buttons", "direction": "left", "x": 0.0, "y": -0.02,
                       "xanchor": "left", "yanchor": "top", "showactive": False,
                       "buttons": [{"label": "▶ play", "method": "animate", "args": [None, play]},
@@ -459,12 +473,14 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
         raise InputError(f"{path}: not a readable flight log ({error})") from None
 
 
-def view_folder(folder: str | os.PathLike[str], out: str | os.PathLike[str] | None = None
-                ) -> Path:
-    """``view.html`` of a ``quadpilot fly`` output folder (its ``scene.json``, ``flight.csv``
-    and ``summary.json``), in the folder unless ``out`` is given; its path."""
-    require_plotly()  # the extra's absence said before any file is read
+def read_fly_folder(folder: str | os.PathLike[str]
+                    ) -> tuple[dict[str, Any], dict[str, np.ndarray], dict[str, Any] | None]:
+    """The scene, the log's columns and the summary (None without one) of a ``quadpilot fly``
+    output folder; a log that ends before the time the summary says was flown is refused (a
+    file cut short)."""
     root = Path(folder)
+    if not root.exists():
+        raise InputError(f"{root}: not found")
     if not root.is_dir():
         raise InputError(f"{root}: not a folder")
     if not (root / SCENE_FILE).is_file():
@@ -476,5 +492,20 @@ def view_folder(folder: str | os.PathLike[str], out: str | os.PathLike[str] | No
     scene = read_scene(root / SCENE_FILE)
     summary = _read_json(root / SUMMARY_FILE) if (root / SUMMARY_FILE).is_file() else None
     table = read_log(root / LOG_FILE)
-    return write_view(scene, table, Path(out) if out is not None else root / VIEW_FILE,
+    simulated = None if summary is None else summary.get("simulated_time_s")
+    t = table["t"]
+    if isinstance(simulated, int | float) and (len(t) == 0 or float(t[-1]) < simulated - 0.5):
+        last = "no rows" if len(t) == 0 else f"rows up to {float(t[-1]):.3g} s"
+        raise InputError(f"{root / LOG_FILE}: has {last}, but {SUMMARY_FILE} says "
+                         f"{simulated:.3g} s were flown: the log is cut short")
+    return scene, table, summary
+
+
+def view_folder(folder: str | os.PathLike[str], out: str | os.PathLike[str] | None = None
+                ) -> Path:
+    """``view.html`` of a ``quadpilot fly`` output folder (its ``scene.json``, ``flight.csv``
+    and ``summary.json``), in the folder unless ``out`` is given; its path."""
+    require_plotly()  # the extra's absence said before any file is read
+    scene, table, summary = read_fly_folder(folder)
+    return write_view(scene, table, Path(out) if out is not None else Path(folder) / VIEW_FILE,
                       summary)
