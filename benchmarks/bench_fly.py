@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from bench_speed import best_of  # benchmarks/, beside this script
 
 import quadpilot.plots
 from quadpilot.flight import Flight
@@ -83,16 +84,6 @@ def savetxt_csv(flight: Flight, path: Path) -> Path:
                        comments="")
 
     return atomic_write(path, write)
-
-
-def best_of(repeats: int, run: Callable[[], object]) -> float:
-    """The shortest wall time of ``repeats`` runs, s."""
-    times = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - started)
-    return min(times)
 
 
 def scene_writer() -> Callable[[Mission, Path], object] | None:
