@@ -226,6 +226,21 @@ def test_a_yaw_step_shows_every_rotor_and_says_which_are_equal(
     assert len(styles) == 4
 
 
+def test_the_time_figure_shows_every_rotor_even_where_they_are_equal(
+        drawn: list[Any], tmp_path: Path) -> None:
+    # a straight climb and hover: the four rotors equal throughout, each still seen
+    mission = qp.fly(parse_scenario(
+        "start: [0, 0, 0]\nwaypoints: [[0, 0, 2]]\nguidance: {final_hover: 0.5}\n", "climb"))
+    quadpilot.plots.plot_time_history(mission, tmp_path / "time.png")
+    rotors = next(axes for axes in drawn[0].get_axes()
+                  if axes.get_ylabel() == "rotor speed [rad/s]")
+    lines = [line for line in rotors.get_lines() if line.get_label().startswith("Ω")]
+    assert [line.get_label() for line in lines] == ["Ω1", "Ω2 = Ω1", "Ω3 = Ω1", "Ω4 = Ω1"]
+    widths = [line.get_linewidth() for line in lines]
+    assert widths[0] > widths[1] > widths[2]  # each narrower over the one it may hide
+    assert len({str(line.get_linestyle()) + line.get_color() for line in lines}) == 4
+
+
 def test_rotor_labels_name_only_pairs_equal_throughout() -> None:
     one, two = np.linspace(600.0, 650.0, 50), np.linspace(650.0, 600.0, 50)
     assert rotor_labels([one, two, one, two]) == ["Ω1", "Ω2", "Ω3 = Ω1", "Ω4 = Ω2"]

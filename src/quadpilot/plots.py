@@ -63,8 +63,9 @@ def _shade_saturation(axes: Any, t: np.ndarray, saturated: np.ndarray) -> None:
                      label="saturated" if first == starts[0] else None)
 
 
-# the rotors in the rotor panels of the step figures: a step about one axis leaves rotors equal
-# (1 and 3 on one arm, 2 and 4 on the other; all four in a climb), so each is drawn so that it
+# the rotors in the rotor panels of the step figures and time.png: a step about one axis, or a
+# straight climb or hover, leaves rotors equal (1 and 3 on one arm, 2 and 4 on the other; all
+# four in a climb), so each is drawn so that it
 # shows over the one it may equal: Ω1 wide and pale, Ω2 narrower over it, Ω3 and Ω4 dashed over
 # both, their dashes in each other's gaps
 ROTOR_STYLES: tuple[dict[str, Any], ...] = (
@@ -311,8 +312,9 @@ def plot_time_history(mission: Mission, path: str | os.PathLike[str]) -> Path:
         attitude.plot(flight.t, np.degrees(flight.column(name)), colour, lw=1.2, label=name)
     attitude.set_ylabel("attitude [deg]")
     legends.append(attitude.legend(loc="best", fontsize="small", ncol=3))
-    for k in range(4):
-        rotors.plot(flight.t, flight.rotor_speeds[:, k], lw=1, label=f"Ω{k + 1}")
+    speeds = [flight.rotor_speeds[:, k] for k in range(4)]
+    for k, (speed, label) in enumerate(zip(speeds, rotor_labels(speeds), strict=True)):
+        rotors.plot(flight.t, speed, color=f"C{k}", label=label, **ROTOR_STYLES[k])
     _shade_saturation(rotors, flight.t, flight.column("saturated"))
     rotors.set_ylabel("rotor speed [rad/s]")
     legends.append(rotors.legend(loc="best", fontsize="small", ncol=5))
