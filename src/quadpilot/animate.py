@@ -20,18 +20,21 @@ from typing import Any
 import numpy as np
 
 from quadpilot.errors import InputError
+from quadpilot.flight import thinned_rows
 from quadpilot.io import atomic_write
 from quadpilot.view import (
+    TRACK_POINTS,
     VEHICLE_SHARE,
     read_fly_folder,
     rotations,
+    scene_points,
+    scene_route,
     sky_top,
     vehicle_lines,
 )
 
 FORMATS = (".gif", ".mp4")
 MAX_FRAMES = 5000  # a video of more frames than this is refused (ask for a higher speed)
-TRACK_POINTS = 4000
 
 
 def _mp4_writer(fps: int) -> Any:
@@ -89,11 +92,9 @@ def animate(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
 
     x, y, altitude = (np.asarray(table[name], dtype=np.float64) for name in ("x", "y",
                                                                             "altitude"))
-    route = np.asarray(scene.get("route") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
+    route = scene_route(scene)
     hurdles = scene.get("hurdles", [])
-    every = np.vstack([np.column_stack([x, y, altitude]), route,
-                       *[np.column_stack([np.asarray(h["vertices"], dtype=np.float64),
-                                          np.zeros(len(h["vertices"]))]) for h in hurdles]])
+    every = scene_points(scene, np.column_stack([x, y, altitude]))
     low, high = every.min(axis=0), every.max(axis=0)
     span = float(max(np.ptp(every, axis=0).max(), 1.0))
     sky = sky_top(scene, float(high[2]))
@@ -143,8 +144,7 @@ def animate(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
     timeline.grid(alpha=0.3)
     title = figure.suptitle("")
     name = scene.get("name", "flight")
-    track_rows = np.unique(np.concatenate([np.arange(0, len(t), max(1, len(t) // TRACK_POINTS)),
-                                           [len(t) - 1]]))
+    track_rows = thinned_rows(len(t), TRACK_POINTS)
 
     def draw(k: int) -> list[Any]:
         row = int(rows[k])

@@ -447,7 +447,7 @@ def fly(
     """The ``fly`` command (help above)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from quadpilot.view import require_plotly, write_scene
+    from quadpilot.view import SCENE_FILE, require_plotly, scene_of
 
     with _bad_input_is_one_line(scenario):
         if parquet:
@@ -471,14 +471,15 @@ def fly(
                 summary = mission.summary()
                 write_json(folder / "summary.json", summary)
                 _write_flight(mission.flight, folder, parquet)
-                write_scene(mission, folder)
+                scene = scene_of(mission)  # computed once: the replay draws it too
+                write_json(folder / SCENE_FILE, scene)
             not_drawn: list[str] = []
             stopped = mission.status == "interrupted" or pressed()
             if not stopped:
                 try:
                     not_drawn = _draw_figures(mission, folder)
                     if view:
-                        not_drawn += _draw_view(mission, summary, folder)
+                        not_drawn += _draw_view(scene, mission, summary, folder)
                 except KeyboardInterrupt:  # the figures drawn so far are whole and kept
                     stopped = True
     table = Table("", "", show_header=False, box=None)
@@ -534,12 +535,13 @@ def _interrupt_held() -> Iterator[Callable[[], bool]]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _draw_view(mission: Mission, summary: dict[str, Any], folder: Path) -> list[str]:
+def _draw_view(scene: dict[str, Any], mission: Mission, summary: dict[str, Any], folder: Path
+               ) -> list[str]:
     """Write the 3-D replay; its failure is reported as a figure's is."""
-    from quadpilot.view import VIEW_FILE, scene_of, write_view
+    from quadpilot.view import VIEW_FILE, write_view
 
     try:
-        write_view(scene_of(mission), mission.flight.table(), folder / VIEW_FILE, summary)
+        write_view(scene, mission.flight.table(), folder / VIEW_FILE, summary)
     except Exception as error:  # one figure that cannot be drawn must not lose the others
         return [f"{VIEW_FILE} not written: {error}"]
     return []

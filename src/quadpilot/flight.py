@@ -29,6 +29,14 @@ QUATERNION_COLUMNS = ("qw", "qx", "qy", "qz")
 Status = Literal["completed", "diverged", "crashed"]
 
 
+def thinned_rows(count: int, points: int) -> np.ndarray:
+    """The rows of a log of ``count`` rows to draw through at most about ``points``: every
+    k-th row, the last always (a line of more points than a figure has pixels only costs
+    time)."""
+    step = max(1, count // points)
+    return np.unique(np.concatenate([np.arange(0, count, step), [count - 1]]))
+
+
 @dataclass(frozen=True)
 class Flight:
     """Time history of a flight.

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from quadpilot.experiments import ATTITUDE_AXES, REFERENCE_COLUMN, UNITS, StepResult
+from quadpilot.flight import thinned_rows
 from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.io import atomic_write
 from quadpilot.mission import Mission
@@ -167,11 +168,9 @@ def _thinned(mission: Mission, points: int = 4000) -> Mission:
     """The mission with every k-th sample of a long log, for drawing: a line of more points than
     a figure has pixels only costs time."""
     flight = mission.flight
-    step = max(1, len(flight) // points)
-    if step == 1:
+    if len(flight) <= 2 * points - 1:  # every row would be kept
         return mission
-    keep = np.unique(np.concatenate([np.arange(0, len(flight), step), [len(flight) - 1]]))
-    return dataclasses.replace(mission, flight=flight.select(keep))
+    return dataclasses.replace(mission, flight=flight.select(thinned_rows(len(flight), points)))
 
 
 def _planned_route(mission: Mission) -> np.ndarray:

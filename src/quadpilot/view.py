@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadpilot.errors import InputError
+from quadpilot.flight import thinned_rows
 from quadpilot.io import atomic_write, write_json
 
 if TYPE_CHECKING:
@@ -91,6 +92,19 @@ def sky_top(scene: Mapping[str, Any], highest: float) -> float:
     planned (``highest``) and above every hurdle that has a height."""
     tops = [float(h["height"]) for h in scene.get("hurdles", []) if h.get("height") is not None]
     return max([highest, 0.0, *tops]) + SKY_MARGIN
+
+
+def scene_route(scene: Mapping[str, Any]) -> np.ndarray:
+    """The scene's planned route, (n, 3) [x north, y east, altitude] m."""
+    return np.asarray(scene.get("route") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
+
+
+def scene_points(scene: Mapping[str, Any], track: np.ndarray) -> np.ndarray:
+    """Every point drawn ([x north, y east, altitude] m): the ``track``'s, the route's and the
+    hurdles' corners on the ground, for the drawing's bounds."""
+    corners = [np.column_stack([np.asarray(h["vertices"], dtype=np.float64),
+                                np.zeros(len(h["vertices"]))]) for h in scene.get("hurdles", [])]
+    return np.vstack([track, scene_route(scene), *corners])
 
 
 def _plotly() -> Any:
@@ -223,8 +237,7 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
     count = len(t)
     if count == 0:
         raise InputError("the log has no rows: nothing to replay")
-    step = max(1, count // TRACK_POINTS)
-    rows = np.unique(np.concatenate([np.arange(0, count, step), [count - 1]]))
+    rows = thinned_rows(count, TRACK_POINTS)
     x, y, altitude = (np.asarray(table[name], dtype=np.float64) for name in ("x", "y",
                                                                             "altitude"))
     speed = np.sqrt(sum(np.asarray(table[name], dtype=np.float64) ** 2
@@ -239,13 +252,8 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
         subplot_titles=["", *[f"{title}: " + " ".join(
             f"<span style='color:{COLOURS[k % 4]}'>{label}</span>"
             for k, (label, _) in enumerate(lines)) for title, lines in panels]])
-    points = [np.column_stack([x, y, altitude])[rows]]
-    route = np.asarray(scene.get("route") or np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
-    points.append(route)
-    every = np.vstack(points)
-    for hurdle in scene.get("hurdles", []):
-        corners = np.asarray(hurdle["vertices"], dtype=np.float64)
-        every = np.vstack([every, np.column_stack([corners, np.zeros(len(corners))])])
+    route = scene_route(scene)
+    every = scene_points(scene, np.column_stack([x, y, altitude])[rows])
     low, high = every.min(axis=0), every.max(axis=0)
     span = float(max(np.ptp(every[:, :2], axis=0).max(), 1.0))
     sky = sky_top(scene, float(high[2]))
@@ -447,10 +455,8 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     """The columns of a ``flight.csv`` that the replay reads (:data:`LOG_COLUMNS`)."""
     if not path.is_file():
         raise InputError(f"{path}: not found")
-    try:
-        import pyarrow.csv as pacsv
-    except ImportError:
-        pacsv = None
+    import pyarrow.csv as pacsv  # a base dependency: it also writes the file
+
     try:
         with open(path, encoding="utf-8") as handle:
             header = handle.readline().strip().split(",")
@@ -458,13 +464,9 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
         for name in ("t", "x", "y", "altitude", "u", "v", "w", "roll", "pitch", "yaw"):
             if name not in header:
                 raise InputError(f"{path}: has no column {name!r}: not a flight log")
-        if pacsv is not None:
-            table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
-                include_columns=wanted))
-            return {name: table.column(name).to_numpy().astype(np.float64) for name in wanted}
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2,
-                          usecols=[header.index(name) for name in wanted])
-        return {name: data[:, k] for k, name in enumerate(wanted)}
+        table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
+            include_columns=wanted))
+        return {name: table.column(name).to_numpy().astype(np.float64) for name in wanted}
     except InputError:
         raise
     except (OSError, ValueError, UnicodeDecodeError) as error:
