@@ -11,7 +11,6 @@ quick and the command line can answer a Ctrl-C while numba and scipy are still l
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
@@ -32,11 +31,6 @@ if TYPE_CHECKING:  # what __getattr__ loads, for type checkers and editors
     from quadpilot.simulation import Simulation, fly_to, hold_attitude, open_loop
     from quadpilot.vehicle import Vehicle
     from quadpilot.wind import Gust, Turbulence, Wind
-
-try:
-    __version__ = importlib.metadata.version("quadpilot")
-except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
 
 _HOMES = {
     "Aerodynamics": "aerodynamics",
@@ -104,7 +98,19 @@ __all__ = [
 _SUBMODULES = frozenset({"sensors"})
 
 
+def _version() -> str:
+    import importlib.metadata  # (read when asked: it costs a tenth of a second to load)
+
+    try:
+        return importlib.metadata.version("quadpilot")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        version = globals()["__version__"] = _version()
+        return version
     if name in _SUBMODULES:
         return importlib.import_module(f"quadpilot.{name}")
     if name not in _HOMES:
@@ -115,4 +121,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted({*globals(), *_HOMES, *_SUBMODULES})
+    return sorted({*globals(), *_HOMES, *_SUBMODULES, "__version__"})

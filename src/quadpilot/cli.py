@@ -19,8 +19,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from quadpilot import __version__
+import quadpilot
 from quadpilot.control import Controller
+from quadpilot.drawing import FigureProcesses
 from quadpilot.environment import Environment
 from quadpilot.errors import InputError, describe_validation_error, problem_words
 from quadpilot.experiments import (
@@ -78,7 +79,7 @@ def _bad_input_is_one_line(source: str) -> Iterator[None]:
 
 def _version(value: bool) -> None:
     if value:
-        console.print(f"quadpilot {__version__}")
+        console.print(f"quadpilot {quadpilot.__version__}")
         raise typer.Exit()
 
 
@@ -449,8 +450,8 @@ def fly(
 
     from quadpilot.view import SCENE_FILE, require_plotly, scene_of
 
-    with _bad_input_is_one_line(scenario):
-        if parquet:
+    with _bad_input_is_one_line(scenario), FigureProcesses() as figures:  # matplotlib loads
+        if parquet:                                                         # while it flies
             require_parquet()
         if view:
             require_plotly()
@@ -468,6 +469,8 @@ def fly(
                 except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
                     mission = stop.mission
             with _interrupt_held() as pressed:  # Ctrl-C now waits until the log is written
+                if mission.status != "interrupted":
+                    figures.draw(mission, folder)  # drawn elsewhere while the log is written
                 summary = mission.summary()
                 write_json(folder / "summary.json", summary)
                 _write_flight(mission.flight, folder, parquet)
@@ -477,11 +480,12 @@ def fly(
             stopped = mission.status == "interrupted" or pressed()
             if not stopped:
                 try:
-                    not_drawn = _draw_figures(mission, folder)
+                    not_drawn = figures.result()
                     if view:
                         not_drawn += _draw_view(scene, mission, summary, folder)
                 except KeyboardInterrupt:  # the figures drawn so far are whole and kept
                     stopped = True
+            figures.stop()  # (Ctrl-C: the figures being drawn are given up)
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "planned_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",
@@ -503,8 +507,14 @@ def fly(
         _fail(f"{plan.name}: {mission.message}; the log so far is in {folder_path}/",
               EXIT_INTERRUPTED)
     if stopped:
+        from quadpilot.plots import mission_figure_names
+        from quadpilot.view import VIEW_FILE
+
+        wanted = [*mission_figure_names(mission), *([VIEW_FILE] if view else [])]
+        drawn = all((folder_path / name).exists() for name in wanted)  # (drawn before the stop)
         _fail(f"{plan.name}: interrupted after the flight ({mission.status}); the log and the "
-              f"summary are in {folder_path}/, not every figure is drawn", EXIT_INTERRUPTED)
+              f"summary are in {folder_path}/, "
+              + ("and the figures" if drawn else "not every figure is drawn"), EXIT_INTERRUPTED)
     if not_drawn and mission.status == "completed":
         _fail("; ".join(not_drawn) + " (the other files are written)", EXIT_FLIGHT_FAILED)
     if not_drawn:
@@ -545,15 +555,6 @@ def _draw_view(scene: dict[str, Any], mission: Mission, summary: dict[str, Any],
     except Exception as error:  # one figure that cannot be drawn must not lose the others
         return [f"{VIEW_FILE} not written: {error}"]
     return []
-
-
-def _draw_figures(mission: Mission, folder: Path) -> list[str]:
-    """Draw the mission figures; one that fails is reported and the others are still drawn."""
-    from quadpilot.plots import mission_figures
-
-    failures: list[str] = []
-    mission_figures(mission, folder, failures)
-    return failures
 
 
 @app.command(help=(

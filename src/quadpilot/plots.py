@@ -718,33 +718,63 @@ def plot_estimation_error(mission: Mission, path: str | os.PathLike[str]) -> Pat
 MISSION_FIGURES = {"track.png": plot_track, "time.png": plot_time_history, "track3d.png": plot_3d}
 
 
+def mission_figure_names(mission: Mission) -> list[str]:
+    """The figures :func:`mission_figures` draws of ``mission``, in the order it draws them:
+    track.png, time.png, track3d.png, avoidance.png (Fig. 10) when the scenario has hurdles, and
+    estimation.png and estimation_error.png when the flight was flown on an estimator other than
+    the ideal one (it has ``x_est``)."""
+    names = list(MISSION_FIGURES)
+    if mission.scenario.hurdles:  # the detections and insertions are the mission's, not the log's
+        names.append("avoidance.png")
+    flown_on_estimate = mission.scenario.estimator.type != "ideal"  # (else it is the truth)
+    if flown_on_estimate and ESTIMATE_CHANNEL in mission.flight.channels:
+        names += ["estimation.png", "estimation_error.png"]
+    return names
+
+
+def thinned_mission(mission: Mission) -> Mission:
+    """The mission as its figures draw it: a long log thinned to every k-th sample."""
+    return _thinned(mission)
+
+
 def mission_figures(mission: Mission, folder: str | os.PathLike[str],
-                    failures: list[str] | None = None) -> list[Path]:
-    """Every mission figure, written into ``folder``: track.png (Fig. 9), time.png, track3d.png,
-    avoidance.png (Fig. 10) when the scenario has hurdles, and estimation.png and
-    estimation_error.png when the flight was flown on an estimator other than the ideal one (it
-    has ``x_est``).
+                    failures: list[str] | None = None,
+                    names: Sequence[str] | None = None) -> list[Path]:
+    """Every mission figure (see :func:`mission_figure_names`), or those of ``names``, written
+    into ``folder``.
 
     With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
     RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
     folder = Path(folder)
     thin = _thinned(mission)  # once, for every figure
-    draws = [(name, draw, thin) for name, draw in MISSION_FIGURES.items()]
-    if mission.scenario.hurdles:  # the detections and insertions are the mission's, not the log's
-        draws.append(("avoidance.png", plot_avoidance, thin))
-    flown_on_estimate = mission.scenario.estimator.type != "ideal"  # (else it is the truth)
-    if flown_on_estimate and ESTIMATE_CHANNEL in mission.flight.channels:
-        draws += [("estimation.png", plot_estimation, thin),
-                  ("estimation_error.png", plot_estimation_error, thin)]
+    draws = {**MISSION_FIGURES, "avoidance.png": plot_avoidance, "estimation.png": plot_estimation,
+             "estimation_error.png": plot_estimation_error}
     paths = []
-    for name, draw, source in draws:
+    for name in mission_figure_names(mission) if names is None else names:
         try:
-            paths.append(draw(source, folder / name))
+            paths.append(draws[name](thin, folder / name))
         except Exception as error:  # told, and the other figures are still drawn
             if failures is None:
                 raise
             failures.append(f"{name} not drawn: {type(error).__name__}: {error}")
     return paths
+
+
+def warm_up() -> None:
+    """Load what a first figure loads (pyplot, the 3-D axes, the fonts of its text, the PNG
+    writer) by drawing two small figures into memory, so that the figures drawn next pay only
+    for themselves."""
+    import io
+
+    plt = _pyplot()
+    figure = plt.figure(figsize=(2, 1))
+    flat = figure.add_subplot(1, 2, 1)
+    flat.plot([0.0, 1.0], label="warm-up")
+    flat.set_title("warm-up")
+    flat.legend()
+    figure.add_subplot(1, 2, 2, projection="3d").plot([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
+    figure.savefig(io.BytesIO(), format="png", dpi=40)
+    plt.close(figure)
 
 
 # the sweep's histograms: each column and what it is (its values in m)

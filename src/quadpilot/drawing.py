@@ -1,0 +1,233 @@
+"""A mission's figures drawn beside the flight, in two forked processes.
+
+``quadpilot fly`` used to spend longer on its figures than on everything else: importing
+matplotlib, then drawing four or five figures one after the other, after the log was written.
+:class:`FigureProcesses` forks, as the command starts, a process that imports matplotlib and
+draws a small figure (the fonts, the 3-D axes) while this one reads the scenario and flies it.
+Given the flown mission, that process forks once more, each of the two draws every other figure,
+and this process writes the log meanwhile.  Where a process cannot be forked (not Linux, where
+forking a process with matplotlib or numba loaded is not safe), the figures are drawn here, as
+before, when they are asked for.
+
+A figure that fails is told as it was (``"time.png not drawn: ..."``) and the others are drawn.
+A Ctrl-C is the command's: the drawing processes ignore it, and the command stops them with
+SIGTERM, which each turns into a KeyboardInterrupt, so that a figure half written is removed
+(:func:`quadpilot.io.atomic_write`) and those written are kept whole.  A drawing process that
+dies leaves its figures to this process, which draws the ones missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pickle
+import signal
+import sys
+import threading
+import time
+from multiprocessing.connection import Connection, Pipe
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from quadpilot.mission import Mission
+
+# how long a drawing process is given to stop after SIGTERM before it is killed
+STOP_WAIT_S = 10.0
+# a drawing process's other half, to be stopped with it (None in that half itself)
+_other_half: int | None = None
+
+
+def can_fork() -> bool:
+    """Whether the figures are drawn in forked processes on this platform."""
+    return sys.platform.startswith("linux") and hasattr(os, "fork")
+
+
+class FigureProcesses:
+    """The figures of one mission, drawn in forked processes (see the module's text)::
+
+        with FigureProcesses() as figures:      # forks: matplotlib loads meanwhile
+            mission = fly(...)
+            figures.draw(mission, folder)       # starts them
+            ...                                 # write the log
+            failures = figures.result()         # waits; a KeyboardInterrupt if stopped
+
+    Leaving the block stops drawing that has not finished."""
+
+    def __init__(self) -> None:
+        self._pid: int | None = None
+        self._connection: Connection | None = None
+        self._job: tuple[Mission, Path, list[str]] | None = None
+        self._sent = False
+        self._sending: threading.Thread | None = None
+
+    def __enter__(self) -> FigureProcesses:
+        if can_fork():
+            ours, theirs = Pipe()
+            pid = os.fork()
+            if pid == 0:  # the drawing process: it never returns from here
+                ours.close()
+                _serve(theirs)
+            theirs.close()
+            self._pid, self._connection = pid, ours
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.stop()
+
+    def draw(self, mission: Mission, folder: Path) -> None:
+        """Start drawing ``mission``'s figures into ``folder``."""
+        from quadpilot.plots import mission_figure_names, thinned_mission
+
+        self._job = (thinned_mission(mission), Path(folder), mission_figure_names(mission))
+        if self._connection is not None:
+            # sent from a thread: the drawing process may still be loading matplotlib, and the
+            # mission (about 2 MB) fills the pipe; the log is written meanwhile
+            self._sending = threading.Thread(target=self._send, args=(self._connection,),
+                                             name="quadpilot-figures", daemon=True)
+            self._sending.start()
+
+    def _send(self, connection: Connection) -> None:
+        with contextlib.suppress(OSError):  # the drawing process is gone: result() draws here
+            connection.send(self._job)
+            self._sent = True
+
+    def result(self) -> list[str]:
+        """Wait for the figures: what could not be drawn, in the order they are drawn.  A
+        KeyboardInterrupt if the drawing was interrupted (the figures written are whole)."""
+        if self._job is None:
+            raise RuntimeError("FigureProcesses.result() before draw()")
+        from quadpilot.plots import mission_figures
+
+        mission, folder, names = self._job
+        if self._sending is not None:
+            self._sending.join()
+        if self._sent and self._connection is not None:
+            try:
+                failures, interrupted = self._connection.recv()
+            except EOFError:  # the drawing process died: draw what it left here
+                self.stop()
+            except KeyboardInterrupt:
+                self.stop()
+                raise
+            else:
+                self._reap()
+                if interrupted:
+                    raise KeyboardInterrupt
+                return list(failures)
+            names = [name for name in names if not (folder / name).exists()]
+        failures = []
+        mission_figures(mission, folder, failures, names)
+        return failures
+
+    def stop(self) -> None:
+        """Stop the drawing processes, if they run, and wait until they have ended."""
+        if self._pid is None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self._pid, signal.SIGTERM)
+        self._reap()
+
+    def _reap(self) -> None:
+        if self._pid is None:
+            return
+        pid, self._pid = self._pid, None
+        deadline = time.monotonic() + STOP_WAIT_S
+        with contextlib.suppress(ChildProcessError):  # (already reaped)
+            while os.waitpid(pid, os.WNOHANG) == (0, 0):
+                if time.monotonic() > deadline:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                    break
+                time.sleep(0.005)
+        if self._sending is not None:  # its peer has ended: the send has returned or failed
+            self._sending.join()
+        if self._connection is not None:
+            self._connection.close()
+            self._connection = None
+
+
+def _stopped(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM in a drawing process: stop the other half too, and stop drawing."""
+    if _other_half is not None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(_other_half, signal.SIGTERM)
+    raise KeyboardInterrupt
+
+
+def _serve(connection: Connection) -> None:
+    """The drawing process: load matplotlib, wait for a mission, draw it, send what failed and
+    whether it was interrupted.  It ends here, by ``os._exit``: nothing of the command (its
+    output folder, its console) is cleaned up or flushed twice."""
+    code = 0
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the command's to pass on
+        signal.signal(signal.SIGTERM, _stopped)
+        import quadpilot.plots
+
+        quadpilot.plots.warm_up()
+        mission, folder, names = connection.recv()
+        connection.send(_draw_halves(mission, folder, names))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):  # not wanted, or stopped
+        code = 1
+    except BaseException:  # an error of its own: the command draws what is missing
+        code = 2
+    finally:
+        os._exit(code)
+
+
+def _draw_halves(mission: Mission, folder: Path, names: list[str]) -> tuple[list[str], bool]:
+    """Draw every other figure of ``names`` here and the rest in a process forked for them."""
+    global _other_half
+
+    mine, theirs = names[0::2], names[1::2]
+    reading, writing = os.pipe()
+    # a SIGTERM waits until the other half is known, so that it is always passed on
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    pid = os.fork() if theirs else -1
+    if pid == 0:  # the other half
+        code = 0
+        try:
+            _other_half = None
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+            os.close(reading)
+            with os.fdopen(writing, "wb") as sending:
+                pickle.dump(_draw(mission, folder, theirs), sending)
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(writing)
+    _other_half = pid if pid > 0 else None
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    try:
+        failures, interrupted = _draw(mission, folder, mine)
+        with os.fdopen(reading, "rb") as received:
+            data = received.read()
+        if theirs:
+            their_failures, their_interruption = (  # (that half died: its figures drawn here)
+                pickle.loads(data) if data else
+                _draw(mission, folder, [name for name in theirs if not (folder / name).exists()]))
+            failures += their_failures
+            interrupted = interrupted or their_interruption
+    finally:
+        if pid > 0:
+            os.waitpid(pid, 0)
+        _other_half = None
+    order = {name: index for index, name in enumerate(names)}
+    failures.sort(key=lambda failure: order.get(failure.split(" ", 1)[0], len(order)))
+    return failures, interrupted
+
+
+def _draw(mission: Mission, folder: Path, names: list[str]) -> tuple[list[str], bool]:
+    from quadpilot.plots import mission_figures
+
+    failures: list[str] = []
+    try:
+        mission_figures(mission, folder, failures, names)
+    except KeyboardInterrupt:
+        return failures, True
+    return failures, False
