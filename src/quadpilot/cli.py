@@ -649,11 +649,12 @@ def sweep(
 @app.command(help=(
     "Write view.html in a fly output folder: an interactive 3-D replay of the flight (its track "
     "coloured by speed, the hurdles, the planned route, a vehicle moved by a play button and a "
-    "time slider, linked time plots), one file that works offline; then open it. Needs "
-    "quadpilot[view]."
+    "time slider, linked time plots), one file that works offline; then open it. In a sweep's "
+    "output folder: every run's track in the base scenario's scene, coloured by the run's "
+    "status, and the report's histograms. Needs quadpilot[view]."
 ))
 def view(
-    folder: Annotated[Path, typer.Argument(help="A quadpilot fly output folder.")],
+    folder: Annotated[Path, typer.Argument(help="A quadpilot fly or sweep output folder.")],
     open_page: Annotated[
         bool, typer.Option("--open/--no-open", help="Open the page in the browser, or only "
                                                      "print its path.")

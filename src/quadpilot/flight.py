@@ -37,6 +37,17 @@ def thinned_rows(count: int, points: int) -> np.ndarray:
     return np.unique(np.concatenate([np.arange(0, count, step), [count - 1]]))
 
 
+def thinned_track(t: np.ndarray, positions: np.ndarray, points: int) -> np.ndarray:
+    """A flown track kept for an overview (a sweep keeps one for each run): ``t`` (n,) s and
+    ``positions`` (n, 3) [x north, y east, altitude] m at at most about ``points`` of their rows
+    (:func:`thinned_rows`: the first and the last always), as one (m, 4) float32 array
+    [t, x, y, altitude]."""
+    if len(t) == 0:
+        return np.zeros((0, 4), dtype=np.float32)
+    rows = thinned_rows(len(t), points)
+    return np.column_stack([np.asarray(t)[rows], np.asarray(positions)[rows]]).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class Flight:
     """Time history of a flight.

@@ -20,7 +20,7 @@ import shapely
 from quadpilot.core import guidance as K
 from quadpilot.core import state as S
 from quadpilot.errors import InputError
-from quadpilot.flight import Flight, FlightCrashed, FlightDiverged
+from quadpilot.flight import Flight, FlightCrashed, FlightDiverged, thinned_track
 from quadpilot.guidance import minimum_snap
 from quadpilot.guidance.avoidance import HurdleMap
 from quadpilot.guidance.minimum_snap import Trajectory
@@ -653,8 +653,8 @@ class _Rows:
         return t, positions
 
 
-def fly_many(plans: Iterable[Scenario | str | os.PathLike[str]], *, slots: int = 16
-             ) -> Iterator[tuple[int, dict[str, Any] | BaseException]]:
+def fly_many(plans: Iterable[Scenario | str | os.PathLike[str]], *, slots: int = 16,
+             track_points: int = 0) -> Iterator[tuple[int, dict[str, Any] | BaseException]]:
     """Fly many missions in lock-step and yield ``(index, summary)`` for each as it finishes
     (``index`` its place in ``plans``, each a :class:`Scenario`, a built-in name or a YAML path
     as for :func:`fly`; ``summary`` as :meth:`Mission.summary` gives it), or ``(index, error)``
@@ -667,7 +667,11 @@ def fly_many(plans: Iterable[Scenario | str | os.PathLike[str]], *, slots: int =
     slot takes the next plan.  No log is kept: each mission's summary is made from the same rows
     and figures as when it is flown alone by :func:`fly`, so that it is the same, bit for bit
     (all but ``wall_time_s``, the batch's wall time shared among the missions it flew at
-    once)."""
+    once).
+
+    With ``track_points``, each summary also holds ``"track"``: the rows the log would hold,
+    thinned to about that many (:func:`quadpilot.flight.thinned_track`, float32 [t, x, y,
+    altitude]), as :func:`track_of` gives it of the mission flown alone."""
     pending = iter(enumerate(plans))
     flying: list[_Slot] = []
     exhausted = False
@@ -706,7 +710,10 @@ def fly_many(plans: Iterable[Scenario | str | os.PathLike[str]], *, slots: int =
             slot.wall_time += share
             if slot.budget == 0 or slot.run.over:
                 try:
-                    outcome: dict[str, Any] | BaseException = slot.summary()
+                    summary = slot.summary()
+                    if track_points:
+                        summary["track"] = thinned_track(*slot.logged, track_points)
+                    outcome: dict[str, Any] | BaseException = summary
                 except FlightInterrupted:
                     raise
                 except Exception as error:  # this mission's alone: the others fly on
@@ -728,14 +735,23 @@ class _Slot:
         self.budget = 0
         self.wall_time = 0.0
         self.last = np.zeros((1, 3))
+        self.logged = (np.zeros(0), np.zeros((0, 3)))  # the log's times and positions, once over
 
     def summary(self) -> dict[str, Any]:
-        times, positions = self.rows.finish(self.run, self.last)
+        times, positions = self.logged = self.rows.finish(self.run, self.last)
         mission = dataclasses.replace(self.run.mission((times, positions)),
                                       wall_time_s=self.wall_time)
         if mission.status == "interrupted":
             raise FlightInterrupted(mission)
         return summarize(mission, times, positions, mission.flight.aggregates)
+
+
+def track_of(mission: Mission, points: int) -> np.ndarray:
+    """``mission``'s track thinned to about ``points`` rows (float32 [t, x, y, altitude]; see
+    :func:`quadpilot.flight.thinned_track`): of the rows of its log."""
+    flight = mission.flight
+    return thinned_track(flight.t, np.column_stack([flight.column(name) for name in
+                                                    ("x", "y", "altitude")]), points)
 
 
 def _fly_group(group: list[_Slot], sensed: bool) -> None:

@@ -35,6 +35,7 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import signal
 import threading
 import time
@@ -56,10 +57,11 @@ from quadpilot._types import Number
 from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
 from quadpilot.io import atomic_write, refuse_path_under_a_file, write_json
-from quadpilot.mission import ESTIMATION_FIELDS, fly, fly_many
+from quadpilot.mission import ESTIMATION_FIELDS, fly, fly_many, track_of
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.sensors import SECTIONS as SENSOR_SECTIONS
+from quadpilot.view import SCENE_FILE, VIEW_FILE, scenario_scene
 from quadpilot.wind import run_seed
 
 Value = Number | list[Number]
@@ -317,17 +319,22 @@ def _flown(row: dict[str, Any], outcome: dict[str, Any] | BaseException) -> dict
     row.update({name: outcome[name] for name in SUMMARY_FIELDS})
     row["status"] = outcome["status"]
     row["error"] = outcome["reason"]
+    if "track" in outcome:  # kept beside the results (TRACKS_FOLDER), not in a column
+        row["track"] = outcome["track"]
     return row
 
 
 def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]:
     """Fly run ``index`` alone and return its row of the results table (it never raises for a
-    bad draw or a failed flight: the row says what happened)."""
+    bad draw or a failed flight: the row says what happened), with its ``"track"`` (see
+    :func:`track_path`) when it flew."""
     row, scenario = _drawn(sweep, base, index)
     if scenario is None:
         return row
     try:
-        outcome: dict[str, Any] | BaseException = fly(scenario).summary()
+        mission = fly(scenario)
+        outcome: dict[str, Any] | BaseException = {**mission.summary(),
+                                                   "track": track_of(mission, TRACK_POINTS)}
     except Exception as error:
         outcome = error
     return _flown(row, outcome)
@@ -335,6 +342,9 @@ def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]
 
 # Missions a worker flies at once in lock-step (quadpilot.mission.fly_many)
 SLOTS = 16
+# Each run's track is kept (for the sweep's replay) through about this many of its log's rows
+TRACK_POINTS = 300
+TRACKS_FOLDER = "tracks"
 
 
 def run_batch(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
@@ -352,7 +362,8 @@ def run_batch(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]
         else:
             rows[index] = row
             plans.append((index, scenario))
-    flights = fly_many([scenario for _, scenario in plans], slots=SLOTS)
+    flights = fly_many([scenario for _, scenario in plans], slots=SLOTS,
+                       track_points=TRACK_POINTS)
     while True:
         try:
             place, outcome = next(flights)
@@ -1054,9 +1065,10 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
     stamp_path = folder / "sweep.json"
     _prepare_folder(folder)
     if force:
-        for name in ("results.csv", "results.parquet", "sweep.json", "report.md",
-                     *SWEEP_FIGURES):
+        for name in ("results.csv", "results.parquet", "sweep.json", "report.md", SCENE_FILE,
+                     VIEW_FILE, *SWEEP_FIGURES):
             (folder / name).unlink(missing_ok=True)
+        shutil.rmtree(folder / TRACKS_FOLDER, ignore_errors=True)
     if stamp_path.exists():
         _check_stamp(folder, stamp_path, fingerprint, version, bool(sweep.grid))
     elif results_path.exists():
@@ -1065,6 +1077,7 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
     else:
         write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
                                 "draws": DRAWS, "sweep": sweep.model_dump(mode="json")})
+    write_json(folder / SCENE_FILE, scenario_scene(scenario))  # the base scenario, for the replay
     columns = _columns(sweep)
     done = _existing(results_path, columns, sweep.total_runs())
     todo = [index for index in range(sweep.total_runs()) if index not in done]
@@ -1083,6 +1096,7 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
                     writer.writerow(columns)
                 for row in new_rows:
                     with _sigint_blocked():  # Ctrl-C comes after the row is written and counted
+                        _keep_track(folder, row)  # before its row: a row always has its track
                         writer.writerow([_cell(row.get(column)) for column in columns])
                         handle.flush()
                         os.fsync(handle.fileno())
@@ -1100,6 +1114,41 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
         raise InputError(f"{sweep_file}: every run is invalid (see {results_path}); run "
                          f"{rows[0]['run']}: {reason}")
     return results_path
+
+
+def track_path(folder: str | os.PathLike[str], run: int) -> Path:
+    """Where a sweep in ``folder`` keeps run ``run``'s track: ``tracks/run-000042.npy``, a
+    float32 (n, 4) array [t s, x north m, y east m, altitude m] through about
+    :data:`TRACK_POINTS` rows of the run's log (none for a run that never flew)."""
+    return Path(folder) / TRACKS_FOLDER / f"run-{run:06d}.npy"
+
+
+def _keep_track(folder: Path, row: dict[str, Any]) -> None:
+    """Write ``row``'s track (taken out of the row) whole, or remove a stale one of its run (a
+    run flown before, whose row was never written)."""
+    track = row.pop("track", None)
+    path = track_path(folder, int(row["run"]))
+    if track is None:
+        path.unlink(missing_ok=True)
+        return
+
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as handle:
+            np.save(handle, np.asarray(track, dtype=np.float32))
+
+    atomic_write(path, write)
+
+
+def read_track(folder: str | os.PathLike[str], run: int) -> np.ndarray | None:
+    """Run ``run``'s kept track (see :func:`track_path`), or None when there is none or it
+    cannot be read as one."""
+    try:
+        track = np.load(track_path(folder, run), allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    if track.ndim != 2 or track.shape[1] != 4 or not np.issubdtype(track.dtype, np.floating):
+        return None
+    return np.asarray(track, dtype=np.float64)
 
 
 def read_results(path: str | os.PathLike[str]) -> list[dict[str, str]]:

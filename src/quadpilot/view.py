@@ -16,6 +16,7 @@ Plot axes: east across, north up the page, altitude up, as in the other figures.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -31,6 +32,7 @@ from quadpilot.io import atomic_write, write_json
 
 if TYPE_CHECKING:
     from quadpilot.mission import Mission
+    from quadpilot.scenario import Scenario
 
 SCENE_FILE = "scene.json"
 VIEW_FILE = "view.html"
@@ -50,23 +52,16 @@ LOG_COLUMNS = ("t", "x", "y", "altitude", "u", "v", "w", "roll", "pitch", "yaw",
                "wind_east", "wind_down")
 
 
-def scene_of(mission: Mission) -> dict[str, Any]:
-    """What the replay draws besides the log, as plain JSON-ready data (lengths m): the hurdles
-    (corners [x north, y east], height or None for sky-tall, name), their outlines grown by the
-    clearance, the planned route (start and waypoints [x, y, altitude]), the waypoints the
-    avoider inserted, the sampled planned trajectory, the mean wind at the route's highest
-    point (m/s, NED), the contact of a crash and the vehicle's arm length."""
+def scenario_scene(scenario: Scenario) -> dict[str, Any]:
+    """The scene of ``scenario`` before it is flown (see :func:`scene_of`), with no status,
+    inserted waypoints, planned trajectory or contact: what a sweep's replay draws of its base
+    scenario."""
     from quadpilot.guidance.avoidance import HurdleMap
 
-    scenario = mission.scenario
     hurdles = [{"name": scenario.hurdle_name(index), "vertices": [list(v) for v in h.vertices],
                 "height": h.height} for index, h in enumerate(scenario.hurdles)]
     grown = ([[list(point) for point in outline.exterior.coords]
               for outline in HurdleMap(scenario).grown] if scenario.hurdles else [])
-    trajectory: list[list[float]] = []
-    for planned in mission.trajectories:
-        times = np.arange(0.0, planned.duration + 0.05, 0.05)
-        trajectory += planned.evaluate(np.minimum(times, planned.duration))[:, :3].tolist()
     route = [list(scenario.start), *[list(point) for point in scenario.positions]]
     mean: dict[str, float] | None = None
     wind = scenario.environment.wind
@@ -74,11 +69,24 @@ def scene_of(mission: Mission) -> dict[str, Any]:
         altitude = max(point[2] for point in route)
         north, east, down = (float(value) for value in np.asarray(wind.mean_at(altitude)))
         mean = {"north": north, "east": east, "down": down, "altitude": float(altitude)}
-    return {"version": SCENE_VERSION, "name": scenario.name, "status": mission.status,
+    return {"version": SCENE_VERSION, "name": scenario.name, "status": None,
             "hurdles": hurdles, "grown": grown, "clearance": scenario.avoidance.clearance,
-            "route": route, "inserted": [list(point) for point in mission.inserted],
-            "trajectory": trajectory, "mean_wind": mean,
-            "arm_length": scenario.build_vehicle().arm_length,
+            "route": route, "inserted": [], "trajectory": [], "mean_wind": mean,
+            "arm_length": scenario.build_vehicle().arm_length, "contact": None}
+
+
+def scene_of(mission: Mission) -> dict[str, Any]:
+    """What the replay draws besides the log, as plain JSON-ready data (lengths m): the hurdles
+    (corners [x north, y east], height or None for sky-tall, name), their outlines grown by the
+    clearance, the planned route (start and waypoints [x, y, altitude]), the waypoints the
+    avoider inserted, the sampled planned trajectory, the mean wind at the route's highest
+    point (m/s, NED), the contact of a crash and the vehicle's arm length."""
+    trajectory: list[list[float]] = []
+    for planned in mission.trajectories:
+        times = np.arange(0.0, planned.duration + 0.05, 0.05)
+        trajectory += planned.evaluate(np.minimum(times, planned.duration))[:, :3].tolist()
+    return {**scenario_scene(mission.scenario), "status": mission.status,
+            "inserted": [list(point) for point in mission.inserted], "trajectory": trajectory,
             "contact": None if mission.contact is None else list(mission.contact.position)}
 
 
@@ -227,33 +235,14 @@ def _time_panels(table: Mapping[str, np.ndarray], rows: np.ndarray
     return panels
 
 
-def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
-                 summary: Mapping[str, Any] | None = None) -> Any:
-    """The replay's plotly figure (see the module's description)."""
-    go = _plotly()
-    from plotly.subplots import make_subplots
-
-    t = np.asarray(table["t"], dtype=np.float64)
-    count = len(t)
-    if count == 0:
-        raise InputError("the log has no rows: nothing to replay")
-    rows = thinned_rows(count, TRACK_POINTS)
-    x, y, altitude = (np.asarray(table[name], dtype=np.float64) for name in ("x", "y",
-                                                                            "altitude"))
-    speed = np.sqrt(sum(np.asarray(table[name], dtype=np.float64) ** 2
-                        for name in ("u", "v", "w")))
-    panels = _time_panels(table, rows)
-    figure = make_subplots(
-        rows=len(panels), cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.09,
-        vertical_spacing=0.05, shared_xaxes=True,
-        specs=[[{"type": "scene", "rowspan": len(panels)}, {"type": "xy"}],
-               *[[None, {"type": "xy"}] for _ in panels[1:]]],
-        # each time plot's title names its lines in their colours (its legend)
-        subplot_titles=["", *[f"{title}: " + " ".join(
-            f"<span style='color:{COLOURS[k % 4]}'>{label}</span>"
-            for k, (label, _) in enumerate(lines)) for title, lines in panels]])
+def _draw_scene(go: Any, figure: Any, scene: Mapping[str, Any], drawn: np.ndarray) -> float:
+    """Draw the scene into ``figure``'s 3-D panel (row 1, column 1): the ground, a little wider
+    than everything on it, the hurdles, their grown outlines, the planned route and
+    trajectory, the inserted waypoints and the mean wind's arrow, around the points ``drawn``
+    ([x north, y east, altitude] m, the tracks); return the horizontal span of everything
+    drawn (m)."""
     route = scene_route(scene)
-    every = scene_points(scene, np.column_stack([x, y, altitude])[rows])
+    every = scene_points(scene, drawn)
     low, high = every.min(axis=0), every.max(axis=0)
     span = float(max(np.ptp(every[:, :2], axis=0).max(), 1.0))
     sky = sky_top(scene, float(high[2]))
@@ -292,6 +281,49 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
             marker={"symbol": "diamond", "size": 5, "color": "green"},
             hovertext=[f"inserted waypoint {k + 1}" for k in range(len(inserted))],
             hoverinfo="text", name=f"inserted waypoints ({len(inserted)})"), row=1, col=1)
+    wind = scene.get("mean_wind")
+    if wind is not None:
+        north, east, down = wind["north"], wind["east"], wind["down"]
+        strength = math.sqrt(north * north + east * east + down * down)
+        if strength > 0.0:
+            direction = np.array([east, north, -down]) / strength  # [east, north, up]
+            centre = np.array([(low[1] + high[1]) / 2, (low[0] + high[0]) / 2, wind["altitude"]])
+            tail = centre - direction * (0.5 * span + 0.15 * span)
+            figure.add_trace(go.Cone(
+                x=[tail[0]], y=[tail[1]], z=[tail[2]], u=[direction[0]], v=[direction[1]],
+                w=[direction[2]], sizemode="absolute", sizeref=0.12 * span, anchor="tail",
+                colorscale=[[0, "deepskyblue"], [1, "deepskyblue"]], showscale=False,
+                name=f"mean wind {strength:.3g} m/s at {wind['altitude']:g} m",
+                showlegend=True, hoverinfo="name"), row=1, col=1)
+    return span
+
+
+def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
+                 summary: Mapping[str, Any] | None = None) -> Any:
+    """The replay's plotly figure (see the module's description)."""
+    go = _plotly()
+    from plotly.subplots import make_subplots
+
+    t = np.asarray(table["t"], dtype=np.float64)
+    count = len(t)
+    if count == 0:
+        raise InputError("the log has no rows: nothing to replay")
+    rows = thinned_rows(count, TRACK_POINTS)
+    x, y, altitude = (np.asarray(table[name], dtype=np.float64) for name in ("x", "y",
+                                                                            "altitude"))
+    speed = np.sqrt(sum(np.asarray(table[name], dtype=np.float64) ** 2
+                        for name in ("u", "v", "w")))
+    panels = _time_panels(table, rows)
+    figure = make_subplots(
+        rows=len(panels), cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.09,
+        vertical_spacing=0.05, shared_xaxes=True,
+        specs=[[{"type": "scene", "rowspan": len(panels)}, {"type": "xy"}],
+               *[[None, {"type": "xy"}] for _ in panels[1:]]],
+        # each time plot's title names its lines in their colours (its legend)
+        subplot_titles=["", *[f"{title}: " + " ".join(
+            f"<span style='color:{COLOURS[k % 4]}'>{label}</span>"
+            for k, (label, _) in enumerate(lines)) for title, lines in panels]])
+    span = _draw_scene(go, figure, scene, np.column_stack([x, y, altitude])[rows])
     figure.add_trace(go.Scatter3d(
         x=y[rows], y=x[rows], z=altitude[rows], mode="lines",
         line={"color": speed[rows].tolist(), "colorscale": "Viridis", "width": 5,
@@ -307,20 +339,6 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
             x=[contact[1]], y=[contact[0]], z=[contact[2]], mode="markers",
             marker={"symbol": "diamond", "size": 9, "color": "red",
                     "line": {"color": "black", "width": 2}}, name="contact"), row=1, col=1)
-    wind = scene.get("mean_wind")
-    if wind is not None:
-        north, east, down = wind["north"], wind["east"], wind["down"]
-        strength = math.sqrt(north * north + east * east + down * down)
-        if strength > 0.0:
-            direction = np.array([east, north, -down]) / strength  # [east, north, up]
-            centre = np.array([(low[1] + high[1]) / 2, (low[0] + high[0]) / 2, wind["altitude"]])
-            tail = centre - direction * (0.5 * span + 0.15 * span)
-            figure.add_trace(go.Cone(
-                x=[tail[0]], y=[tail[1]], z=[tail[2]], u=[direction[0]], v=[direction[1]],
-                w=[direction[2]], sizemode="absolute", sizeref=0.12 * span, anchor="tail",
-                colorscale=[[0, "deepskyblue"], [1, "deepskyblue"]], showscale=False,
-                name=f"mean wind {strength:.3g} m/s at {wind['altitude']:g} m",
-                showlegend=True, hoverinfo="name"), row=1, col=1)
     arm = max(float(scene.get("arm_length", 0.2)), VEHICLE_SHARE * span)
     scale = arm / float(scene.get("arm_length", arm) or arm)
     frame_rows = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, FRAME_PERIOD)))
@@ -407,6 +425,127 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
     return figure
 
 
+# a run's track coloured by its status; one not named here is drawn grey
+STATUS_COLOURS = {"completed": "#2ca02c", "off_track": "#ff7f0e", "time_limit": "#9467bd",
+                  "crashed": "#d62728", "diverged": "#8c564b", "no_route": "#e377c2",
+                  "error": "#111111", "interrupted": "#7f7f7f"}
+OTHER_STATUS_COLOUR = "#bbbbbb"
+MAX_SWEEP_TRACKS = 500  # a sweep's replay draws at most this many runs' tracks
+
+
+def sweep_runs_drawn(rows: Sequence[Mapping[str, str]], tracks: Mapping[int, np.ndarray],
+                     most: int = MAX_SWEEP_TRACKS) -> list[int]:
+    """The runs (of ``rows`` that have a track in ``tracks``) whose tracks a sweep's replay
+    draws: all of them when they are at most ``most``; else every run that did not complete
+    first (the first ``most`` of them), then completed runs spread evenly over the sweep."""
+    kept = [int(row["run"]) for row in rows if int(row["run"]) in tracks]
+    if len(kept) <= most:
+        return kept
+    status = {int(row["run"]): row.get("status", "") for row in rows}
+    failed = [run for run in kept if status[run] != "completed"][:most]
+    completed = [run for run in kept if status[run] == "completed"]
+    room = most - len(failed)
+    if room <= 0 or not completed:
+        return sorted(failed)
+    spread = np.unique(np.linspace(0, len(completed) - 1, room).round().astype(int))
+    return sorted(failed + [completed[k] for k in spread])
+
+
+def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str]],
+                       tracks: Mapping[int, np.ndarray]) -> Any:
+    """A sweep's replay: every run's track (see :func:`sweep_runs_drawn`) overlaid in the base
+    scenario's scene, coloured by the run's status, and the histograms of the report (the
+    minimum clearance and the RMS cross-track error of every run, in the unit that suits
+    them)."""
+    go = _plotly()
+    from plotly.subplots import make_subplots
+
+    from quadpilot.plots import HISTOGRAM_COLUMNS, length_unit
+
+    if not rows:
+        raise InputError("the sweep has no results yet: nothing to show")
+    drawn = sweep_runs_drawn(rows, tracks)
+    status = {int(row["run"]): row.get("status") or "unknown" for row in rows}
+    histograms = []
+    for column, label in HISTOGRAM_COLUMNS:
+        values = np.array([float(row[column]) for row in rows if row.get(column) not in
+                           (None, "")], dtype=np.float64)
+        values = values[np.isfinite(values)]
+        unit, per_metre = length_unit(values.tolist())
+        title = (f"{label} [{unit}]: {len(values)} runs, median "
+                 f"{float(np.median(values)) * per_metre:.3g}" if len(values)
+                 else f"{label}: no run has one")
+        histograms.append((title, values * per_metre))
+    figure = make_subplots(
+        rows=len(histograms), cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.09,
+        vertical_spacing=0.12,
+        specs=[[{"type": "scene", "rowspan": len(histograms)}, {"type": "xy"}],
+               *[[None, {"type": "xy"}] for _ in histograms[1:]]],
+        subplot_titles=["", *[title for title, _ in histograms]])
+    points = (np.vstack([tracks[run][:, 1:4] for run in drawn]) if drawn
+              else np.zeros((0, 3)))
+    _draw_scene(go, figure, scene, points)
+    statuses = sorted({status[run] for run in drawn},
+                      key=lambda name: (name != "completed", name))
+    counts = {name: sum(1 for row in rows if (row.get("status") or "unknown") == name)
+              for name in status.values()}
+    for name in statuses:
+        east: list[float | None] = []
+        north: list[float | None] = []
+        up: list[float | None] = []
+        text: list[str] = []
+        runs = [run for run in drawn if status[run] == name]
+        for run in runs:
+            track = tracks[run]
+            east += [*track[:, 2].tolist(), None]
+            north += [*track[:, 1].tolist(), None]
+            up += [*track[:, 3].tolist(), None]
+            text += [f"run {run}"] * len(track) + [""]
+        shown = f"{len(runs)} of {counts[name]}" if len(runs) < counts[name] else f"{len(runs)}"
+        figure.add_trace(go.Scatter3d(
+            x=east, y=north, z=up, mode="lines", text=text, hoverinfo="text+name",
+            line={"color": STATUS_COLOURS.get(name, OTHER_STATUS_COLOUR),
+                  "width": 3 if name == "completed" else 4},
+            opacity=0.55 if name == "completed" else 0.9, name=f"{name} ({shown})"),
+            row=1, col=1)
+    for panel, (_, values) in enumerate(histograms, start=1):
+        if not len(values):
+            continue
+        # the bins of the report's histogram (quadpilot.plots.sweep_figures)
+        in_bin, edges = np.histogram(values, bins=min(30, max(5, len(values) // 5)))
+        figure.add_trace(go.Bar(
+            x=(edges[:-1] + edges[1:]) / 2, y=in_bin, width=np.diff(edges), showlegend=False,
+            marker={"color": "#1f77b4", "line": {"color": "white", "width": 0.6}},
+            customdata=np.column_stack([edges[:-1], edges[1:]]),
+            hovertemplate="%{customdata[0]:.4g} to %{customdata[1]:.4g}: %{y} runs"
+                          "<extra></extra>"), row=panel, col=2)
+        figure.update_yaxes(title_text="runs", tick0=0,
+                            dtick=max(1, math.ceil(int(in_bin.max()) / 6)), row=panel, col=2)
+    total = len(rows)
+    completed = counts.get("completed", 0)
+    title = (f"sweep of {scene.get('name', 'a scenario')}: {total} runs, {completed} completed "
+             f"({100.0 * completed / total:.1f} %)")
+    with_track = sum(1 for row in rows if int(row["run"]) in tracks)
+    if len(drawn) < with_track:
+        title += f"; {len(drawn)} of {with_track} tracks drawn, every failed run's first"
+    if with_track < total:
+        title += f"; {total - with_track} runs have no track (never flown, or run before " \
+                 "sweeps kept them)"
+    title += ("<br><sup>the hurdles and the route drawn are the base scenario's; each run's own "
+              "values are in results.csv (hover a track for its run)</sup>")
+    figure.update_layout(
+        title={"text": title, "x": 0.01, "font": {"size": 15}}, height=820,
+        margin={"l": 40, "r": 10, "t": 70, "b": 40},
+        legend={"orientation": "h", "x": 0.0, "y": -0.02, "yanchor": "top",
+                "font": {"size": 11}},
+        scene={"xaxis": {"title": {"text": "east [m]"}},
+               "yaxis": {"title": {"text": "north [m]"}},
+               "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
+               "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
+               "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}})
+    return figure
+
+
 # Pausing interrupts plotly's animation, whose promise it then rejects with no reason; its own
 # buttons do not catch that, which would print "Uncaught (in promise) undefined" on every pause.
 # Only that rejection (no reason at all) is caught; any real error still reaches the console.
@@ -419,7 +558,12 @@ def write_view(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
                path: str | os.PathLike[str], summary: Mapping[str, Any] | None = None) -> Path:
     """``view.html`` at ``path``: the replay, plotly's script embedded (works offline); the
     file appears whole or not at all."""
-    figure = build_figure(scene, table, summary)
+    return _write_page(build_figure(scene, table, summary), path)
+
+
+def _write_page(figure: Any, path: str | os.PathLike[str]) -> Path:
+    """``figure`` as one HTML page at ``path``, plotly's script embedded (works offline); the
+    file appears whole or not at all."""
     html = figure.to_html(include_plotlyjs=True, full_html=True, auto_play=False,
                           div_id="quadpilot-view", config={"displaylogo": False},
                           post_script=INTERRUPTED_ANIMATION)
@@ -485,10 +629,10 @@ def read_fly_folder(folder: str | os.PathLike[str]
         raise InputError(f"{root}: not found")
     if not root.is_dir():
         raise InputError(f"{root}: not a folder")
+    if is_sweep_folder(root):
+        raise InputError(f"{root}: a sweep's folder, not one flight's: `quadpilot view` shows "
+                         "its runs")
     if not (root / SCENE_FILE).is_file():
-        if (root / "results.csv").is_file():
-            raise InputError(f"{root}: a sweep's folder: its replay is not built yet (a fly "
-                             f"folder has {SCENE_FILE})")
         raise InputError(f"{root}: has no {SCENE_FILE}: not a quadpilot fly folder, or one "
                          f"written before the replay existed (fly it again)")
     scene = read_scene(root / SCENE_FILE)
@@ -503,11 +647,55 @@ def read_fly_folder(folder: str | os.PathLike[str]
     return scene, table, summary
 
 
+RESULTS_FILE = "results.csv"
+SWEEP_STAMP = "sweep.json"
+
+
+def is_sweep_folder(folder: str | os.PathLike[str]) -> bool:
+    """Whether ``folder`` is a ``quadpilot sweep`` output folder (it has the sweep's stamp)."""
+    return (Path(folder) / SWEEP_STAMP).is_file()
+
+
+def read_sweep_folder(folder: str | os.PathLike[str]
+                      ) -> tuple[dict[str, Any], list[dict[str, str]], dict[int, np.ndarray]]:
+    """The base scenario's scene, the results' rows (by run) and the kept tracks (by run) of a
+    ``quadpilot sweep`` output folder."""
+    from quadpilot.sweep import read_results, read_track
+
+    root = Path(folder)
+    if not (root / SCENE_FILE).is_file():
+        raise InputError(f"{root}: a sweep's folder without {SCENE_FILE}: run before sweeps "
+                         "kept what their replay draws; run the sweep again (--force)")
+    scene = read_scene(root / SCENE_FILE)
+    results = root / RESULTS_FILE
+    if not results.is_file():
+        raise InputError(f"{results}: not found: the sweep has no results yet")
+    try:
+        rows = read_results(results)
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise InputError(f"{results}: not a readable results file ({error})") from None
+    except (KeyError, ValueError):
+        raise InputError(f"{results}: a row without a run number: not a sweep's "
+                         "results") from None
+    if rows and "status" not in rows[0]:
+        raise InputError(f"{results}: has no column 'status': not a sweep's results")
+    tracks = {}
+    for row in rows:
+        track = read_track(root, int(row["run"]))
+        if track is not None and len(track):
+            tracks[int(row["run"])] = track
+    return scene, rows, tracks
+
+
 def view_folder(folder: str | os.PathLike[str], out: str | os.PathLike[str] | None = None
                 ) -> Path:
     """``view.html`` of a ``quadpilot fly`` output folder (its ``scene.json``, ``flight.csv``
-    and ``summary.json``), in the folder unless ``out`` is given; its path."""
+    and ``summary.json``) or of a ``quadpilot sweep`` output folder (its ``scene.json``,
+    ``results.csv`` and ``tracks/``), in the folder unless ``out`` is given; its path."""
     require_plotly()  # the extra's absence said before any file is read
+    root = Path(folder)
+    path = Path(out) if out is not None else root / VIEW_FILE
+    if root.is_dir() and is_sweep_folder(root):
+        return _write_page(build_sweep_figure(*read_sweep_folder(root)), path)
     scene, table, summary = read_fly_folder(folder)
-    return write_view(scene, table, Path(out) if out is not None else Path(folder) / VIEW_FILE,
-                      summary)
+    return write_view(scene, table, path, summary)
