@@ -1,5 +1,5 @@
-"""Where the time of a warm ``quadpilot fly`` goes, against the old CSV writer measured in the
-same run.
+"""Where the time of a warm ``quadpilot fly`` goes, and the whole command against the command
+as issue 17 found it, measured in the same run.
 
     python benchmarks/bench_fly.py               # best of 3 (a minute or two)
     python benchmarks/bench_fly.py --repeats 5   # steadier numbers on a busy machine
@@ -15,8 +15,9 @@ staged output folder made and swapped into place.  Beside ``flight.csv`` it time
 each in a fresh interpreter, as the command pays them: the import of the command line, the first
 flight (numba loading the compiled loop from its cache), the files, the import of the figures'
 module and the figures.  Last, the whole command from the shell, ``python -m quadpilot fly --out
-DIR --force``, warm: its wall time (best of the repeats, after one untimed run) with the CSV
-writer of the code base and with the old writer put back, and their ratio.  Numbers, never
+DIR --force``, warm: its wall time (best of the repeats, after one untimed run, the two taken in
+turn) as it is and as issue 17 found it (the old writer put back, the figures drawn in the
+command's own process one after another, no ``gc.freeze``), and their ratio.  Numbers, never
 pass/fail: this machine is shared and noisy, so each timing is the best of several repeats.
 """
 
@@ -25,6 +26,8 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -38,6 +41,7 @@ import numpy as np
 from bench_speed import best_of  # benchmarks/, beside this script
 
 import quadpilot.plots
+from quadpilot.drawing import drawing_processes
 from quadpilot.flight import Flight
 from quadpilot.io import atomic_write, staged_directory, write_json
 from quadpilot.mission import Mission
@@ -46,11 +50,15 @@ from quadpilot.scenario import load_scenario
 
 SCENARIO = "paper-hurdle"  # the default of `quadpilot fly`
 
-# The old writer, put back into a fresh `quadpilot fly` for the baseline of the whole command.
-OLD_WRITER_FLY = textwrap.dedent(
+# `quadpilot fly` as issue 17 found it, put back into a fresh interpreter: the old CSV writer
+# (np.savetxt, %.17g), the figures drawn in the command's own process one after the other once
+# the log is written (no forked drawing processes), and no gc.freeze (quadpilot.cli.main called
+# without the console entry point's quadpilot._launch.main).
+OLD_FLY = textwrap.dedent(
     """
     import sys
     import numpy as np
+    import quadpilot.drawing
     from quadpilot.flight import Flight
     from quadpilot.io import atomic_write
 
@@ -66,11 +74,14 @@ OLD_WRITER_FLY = textwrap.dedent(
         return atomic_write(path, write)
 
     Flight.to_csv = to_csv
-    from quadpilot._launch import main
+    quadpilot.drawing.can_fork = lambda: False
+    from quadpilot.cli import main
     sys.argv = ["quadpilot", *sys.argv[1:]]
     main()
     """
 )
+# The target of issue 17: 3.6 s then, 1.5 s wanted, as a ratio measured in one run
+TARGET_RATIO = 3.6 / 1.5
 
 
 def savetxt_csv(flight: Flight, path: Path) -> Path:
@@ -221,19 +232,20 @@ def fresh_stage_times(repeats: int, scratch: Path) -> dict[str, float]:
     return {name: min(run[name] for run in runs) for name in runs[0]}
 
 
-def shell_fly_time(repeats: int, scratch: Path, old_writer: bool) -> float:
-    """Best wall time of ``quadpilot fly`` (the default scenario) from the shell, warm: after
-    one untimed run; with the old CSV writer put back if ``old_writer``."""
-    out = scratch / ("shell-old" if old_writer else "shell")
-    command = ([sys.executable, "-c", OLD_WRITER_FLY] if old_writer
-               else [sys.executable, "-m", "quadpilot"])
-    command += ["fly", "--out", str(out), "--force"]
-
-    def run() -> None:
-        subprocess.run(command, check=True, capture_output=True)
-
-    run()  # warm
-    return best_of(repeats, run)
+def shell_fly_times(repeats: int, scratch: Path) -> tuple[float, float]:
+    """Best wall times of ``quadpilot fly`` (the default scenario) from the shell, warm (after
+    one untimed run of each), as it is and as issue 17 found it (:data:`OLD_FLY`); the two
+    taken in turn, so that a machine that slows down or speeds up meanwhile slows both."""
+    commands = [[sys.executable, "-m", "quadpilot"], [sys.executable, "-c", OLD_FLY]]
+    best = [math.inf, math.inf]
+    for round_ in range(repeats + 1):
+        for which, command in enumerate(commands):
+            started = time.perf_counter()
+            subprocess.run([*command, "fly", "--out", str(scratch / f"shell-{which}"),
+                            "--force"], check=True, capture_output=True)
+            if round_ > 0:  # the first round only warms
+                best[which] = min(best[which], time.perf_counter() - started)
+    return best[0], best[1]
 
 
 def main() -> None:
@@ -242,11 +254,11 @@ def main() -> None:
                         help="timed runs of each stage and of the command (default 3)")
     args = parser.parse_args()
     repeats = max(1, args.repeats)
+    cpu_count = os.cpu_count()
     with tempfile.TemporaryDirectory() as scratch_name:
         scratch = Path(scratch_name)
         times, figures = stage_times(repeats, scratch)
-        new_fly = shell_fly_time(repeats, scratch, old_writer=False)
-        old_fly = shell_fly_time(repeats, scratch, old_writer=True)
+        new_fly, old_fly = shell_fly_times(repeats, scratch)
         fresh = fresh_stage_times(repeats, scratch)
         rows = len(fly_mission(SCENARIO).flight)
 
@@ -268,8 +280,12 @@ def main() -> None:
     csv = times["flight.csv (Flight.to_csv)"]
     print(f"flight.csv: Flight.to_csv / np.savetxt %.17g, same run: {times[old] / csv:.1f}x "
           f"faster ({csv:.3f} s against {times[old]:.3f} s)")
-    print(f"`quadpilot fly` from the shell, warm (best of {repeats}): {new_fly:.2f} s; with the "
-          f"old CSV writer {old_fly:.2f} s, same run: {old_fly / new_fly:.2f}x faster")
+    print(f"`quadpilot fly` from the shell, warm, best of {repeats} taken in turn: "
+          f"{new_fly:.2f} s; as issue 17 found it (the old CSV writer, the figures one after "
+          f"another in the command's process, no gc.freeze) {old_fly:.2f} s: "
+          f"{old_fly / new_fly:.2f}x faster (the issue's target: 3.6 s to 1.5 s, "
+          f"{TARGET_RATIO:.1f}x; {cpu_count} cores here, figures drawn in "
+          f"{drawing_processes()} processes)")
 
 
 if __name__ == "__main__":

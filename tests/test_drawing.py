@@ -9,6 +9,7 @@ import signal
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -53,6 +54,31 @@ def test_the_forked_figures_are_those_drawn_here(mission: Mission, tmp_path: Pat
     for name in NAMES:  # byte for byte: the same figure, drawn from the same thinned log
         assert (tmp_path / "forked" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
     assert _leftovers(tmp_path / "forked") == []
+
+
+def test_one_process_a_figure_draws_them_alike(
+    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On a machine of many cores, each figure in a process of its own."""
+    monkeypatch.setattr(quadpilot.drawing, "drawing_processes", lambda: 8)
+    for name in NAMES:
+        real = quadpilot.plots.MISSION_FIGURES.get(name)
+        if real is None:
+            continue
+
+        def noted(drawn: Mission, path: Path, real: Any = real) -> Path:
+            path.parent.mkdir(exist_ok=True)
+            (path.parent / f"pid-{path.stem}").write_text(str(os.getpid()))
+            return Path(real(drawn, path))
+
+        monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, name, noted)
+    assert _draw(mission, tmp_path / "forked") == []
+    quadpilot.plots.mission_figures(mission, tmp_path / "here")
+    for name in NAMES:
+        assert (tmp_path / "forked" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+    pids = {(tmp_path / "forked" / f"pid-{Path(name).stem}").read_text()
+            for name in quadpilot.plots.MISSION_FIGURES}
+    assert len(pids) == 3 and str(os.getpid()) not in pids  # three processes, none this one
 
 
 def test_failures_in_both_halves_are_told_in_drawing_order(

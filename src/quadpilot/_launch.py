@@ -1,6 +1,7 @@
 """The console entry point: loads the command line, so that a Ctrl-C while numba, scipy and
 matplotlib are still loading is one line and exit 130, like a Ctrl-C at any other moment."""
 
+import gc
 import sys
 
 
@@ -11,4 +12,11 @@ def main() -> None:
     except KeyboardInterrupt:
         sys.stderr.write("quadpilot: interrupted\n")
         raise SystemExit(130) from None
-    command_line()
+    # What is loaded stays loaded: the garbage collector need not go through numba's, numpy's
+    # and pydantic's objects again at each collection of the oldest generation, nor at the
+    # interpreter's exit (a warm `quadpilot fly` spent about 0.3 s of its 2.5 s on that).
+    gc.freeze()
+    try:
+        command_line()
+    finally:
+        gc.freeze()  # the command's objects too: the process is about to end

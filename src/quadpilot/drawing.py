@@ -1,19 +1,20 @@
-"""A mission's figures drawn beside the flight, in two forked processes.
+"""A mission's figures drawn beside the flight, in forked processes.
 
 ``quadpilot fly`` used to spend longer on its figures than on everything else: importing
 matplotlib, then drawing four or five figures one after the other, after the log was written.
 :class:`FigureProcesses` forks, as the command starts, a process that imports matplotlib and
 draws a small figure (the fonts, the 3-D axes) while this one reads the scenario and flies it.
-Given the flown mission, that process forks once more, each of the two draws every other figure,
-and this process writes the log meanwhile.  Where a process cannot be forked (not Linux, where
-forking a process with matplotlib or numba loaded is not safe), the figures are drawn here, as
-before, when they are asked for.
+Given the flown mission, that process forks helpers that share its loaded matplotlib (one
+process a core but the command's, two at least: :func:`drawing_processes`), each draws its share
+of the figures, and the command writes the log meanwhile.  Where a process cannot be forked (not
+Linux: forking a process with matplotlib or numba loaded is not safe everywhere), the figures are
+drawn here, as before, when they are asked for.
 
 A figure that fails is told as it was (``"time.png not drawn: ..."``) and the others are drawn.
 A Ctrl-C is the command's: the drawing processes ignore it, and the command stops them with
 SIGTERM, which each turns into a KeyboardInterrupt, so that a figure half written is removed
 (:func:`quadpilot.io.atomic_write`) and those written are kept whole.  A drawing process that
-dies leaves its figures to this process, which draws the ones missing.
+dies leaves its figures to the process that forked it, which draws the ones missing.
 """
 
 from __future__ import annotations
@@ -28,15 +29,15 @@ import time
 from multiprocessing.connection import Connection, Pipe
 from pathlib import Path
 from types import FrameType, TracebackType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
     from quadpilot.mission import Mission
 
 # how long a drawing process is given to stop after SIGTERM before it is killed
 STOP_WAIT_S = 10.0
-# a drawing process's other half, to be stopped with it (None in that half itself)
-_other_half: int | None = None
+# the helpers a drawing process has forked, to be stopped with it (none in a helper)
+_helpers: list[int] = []
 
 
 def can_fork() -> bool:
@@ -151,11 +152,17 @@ class FigureProcesses:
 
 
 def _stopped(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM in a drawing process: stop the other half too, and stop drawing."""
-    if _other_half is not None:
+    """SIGTERM in a drawing process: stop its helpers too, and stop drawing."""
+    for helper in _helpers:
         with contextlib.suppress(ProcessLookupError):
-            os.kill(_other_half, signal.SIGTERM)
+            os.kill(helper, signal.SIGTERM)
     raise KeyboardInterrupt
+
+
+def drawing_processes() -> int:
+    """How many processes draw a mission's figures: one a core but the command's own (it writes
+    the log meanwhile), and two at least."""
+    return max(2, (os.cpu_count() or 2) - 1)
 
 
 def _serve(connection: Connection) -> None:
@@ -166,11 +173,14 @@ def _serve(connection: Connection) -> None:
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the command's to pass on
         signal.signal(signal.SIGTERM, _stopped)
+        import gc
+
         import quadpilot.plots
 
         quadpilot.plots.warm_up()
+        gc.freeze()  # matplotlib loaded: its objects are not gone through at every collection
         mission, folder, names = connection.recv()
-        connection.send(_draw_halves(mission, folder, names))
+        connection.send(_draw_shared(mission, folder, names, drawing_processes()))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # not wanted, or stopped
         code = 1
     except BaseException:  # an error of its own: the command draws what is missing
@@ -179,47 +189,65 @@ def _serve(connection: Connection) -> None:
         os._exit(code)
 
 
-def _draw_halves(mission: Mission, folder: Path, names: list[str]) -> tuple[list[str], bool]:
-    """Draw every other figure of ``names`` here and the rest in a process forked for them."""
-    global _other_half
+def _draw_shared(mission: Mission, folder: Path, names: list[str], processes: int
+                 ) -> tuple[list[str], bool]:
+    """Draw the figures ``names`` in ``processes`` processes, this one and helpers forked from
+    it: part k is every ``processes``-th figure from the k-th.  A helper that dies leaves its
+    figures to this process."""
+    global _helpers
 
-    mine, theirs = names[0::2], names[1::2]
-    reading, writing = os.pipe()
-    # a SIGTERM waits until the other half is known, so that it is always passed on
+    parts = [names[k::processes] for k in range(processes)]
+    parts = [part for part in parts if part]
+    pipes: list[tuple[int, list[str]]] = []
+    # a SIGTERM waits until every helper is known, so that it is always passed on
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
-    pid = os.fork() if theirs else -1
-    if pid == 0:  # the other half
-        code = 0
-        try:
-            _other_half = None
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
-            os.close(reading)
-            with os.fdopen(writing, "wb") as sending:
-                pickle.dump(_draw(mission, folder, theirs), sending)
-        except BaseException:
-            code = 1
-        finally:
-            os._exit(code)
-    os.close(writing)
-    _other_half = pid if pid > 0 else None
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     try:
-        failures, interrupted = _draw(mission, folder, mine)
-        with os.fdopen(reading, "rb") as received:
-            data = received.read()
-        if theirs:
-            their_failures, their_interruption = (  # (that half died: its figures drawn here)
+        for part in parts[1:]:
+            reading, writing = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # a helper
+                _helper(mission, folder, part, writing, [fd for fd, _ in pipes] + [reading])
+            os.close(writing)
+            _helpers.append(pid)
+            pipes.append((reading, part))
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    try:
+        failures, interrupted = _draw(mission, folder, parts[0] if parts else [])
+        for reading, part in pipes:
+            with os.fdopen(reading, "rb") as received:
+                data = received.read()
+            their_failures, their_interruption = (  # (a helper died: its figures drawn here)
                 pickle.loads(data) if data else
-                _draw(mission, folder, [name for name in theirs if not (folder / name).exists()]))
+                _draw(mission, folder, [name for name in part if not (folder / name).exists()]))
             failures += their_failures
             interrupted = interrupted or their_interruption
     finally:
-        if pid > 0:
-            os.waitpid(pid, 0)
-        _other_half = None
+        for helper in _helpers:
+            os.waitpid(helper, 0)
+        _helpers = []
     order = {name: index for index, name in enumerate(names)}
     failures.sort(key=lambda failure: order.get(failure.split(" ", 1)[0], len(order)))
     return failures, interrupted
+
+
+def _helper(mission: Mission, folder: Path, names: list[str], writing: int,
+            others: list[int]) -> NoReturn:
+    """A helper drawing process: draw ``names``, send what failed through ``writing``, end."""
+    global _helpers
+
+    code = 0
+    try:
+        _helpers = []
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+        for descriptor in others:  # the other helpers' pipes: not this one's to hold open
+            os.close(descriptor)
+        with os.fdopen(writing, "wb") as sending:
+            pickle.dump(_draw(mission, folder, names), sending)
+    except BaseException:
+        code = 1
+    finally:
+        os._exit(code)
 
 
 def _draw(mission: Mission, folder: Path, names: list[str]) -> tuple[list[str], bool]:
