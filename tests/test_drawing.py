@@ -194,3 +194,92 @@ def test_left_unused_the_drawing_process_ends(tmp_path: Path) -> None:
     assert pid is not None
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, os.WNOHANG)
+
+
+def test_a_second_ctrl_c_while_stopping_is_ignored(
+    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The stop is not cut short: the command goes on to keep its log (its folder swapped in,
+    not put away with a drawing process still writing into it)."""
+    started = tmp_path / "started"
+    real = quadpilot.plots.MISSION_FIGURES["time.png"]
+
+    def slow_to_stop(drawn: Mission, path: Path) -> Path:
+        def write(temporary: Path) -> None:
+            started.touch()
+            try:
+                time.sleep(60.0)
+            except KeyboardInterrupt:  # SIGTERM: a cleanup that takes a while
+                time.sleep(1.0)
+                raise
+
+        atomic_write(path, write)
+        return real(drawn, path)
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", slow_to_stop)
+    folder = tmp_path / "out"
+    before = signal.getsignal(signal.SIGINT)
+    with FigureProcesses() as figures:
+        figures.draw(mission, folder)
+        while not started.exists():
+            time.sleep(0.01)
+        pressed = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+        pressed.start()
+        began = time.monotonic()
+        figures.stop()  # would raise KeyboardInterrupt if the Ctrl-C were heard
+        assert time.monotonic() - began > 0.9  # the Ctrl-C came while it waited
+        pressed.join()
+    assert signal.getsignal(signal.SIGINT) is before
+    assert _leftovers(folder) == []
+
+
+def test_drawing_that_hangs_is_given_up_and_done_here(
+    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    here = os.getpid()
+    real = quadpilot.plots.MISSION_FIGURES["time.png"]
+
+    def stuck(drawn: Mission, path: Path) -> Path:
+        if os.getpid() != here:
+            time.sleep(120.0)  # as a lock held at the fork would hold it, for ever
+        return real(drawn, path)
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", stuck)
+    monkeypatch.setattr(quadpilot.drawing, "DRAWING_TIMEOUT_S", 5.0)
+    began = time.monotonic()
+    with FigureProcesses() as figures:
+        pid = figures._pid
+        assert pid is not None
+        figures.draw(mission, tmp_path)
+        assert figures.result() == []
+    assert time.monotonic() - began < 60.0
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(NAMES)
+    with pytest.raises(ProcessLookupError):
+        os.killpg(pid, 0)  # none of its group left: the helper stuck in time.png is gone too
+
+
+def test_a_drawing_process_that_dies_is_seen_at_once(
+    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Its helpers hold no copy of the pipe to the command: its death is seen while a helper
+    still draws, and the helper is stopped with it."""
+    here = os.getpid()
+    real_track = quadpilot.plots.MISSION_FIGURES["track.png"]
+    real_time = quadpilot.plots.MISSION_FIGURES["time.png"]
+
+    def dies(drawn: Mission, path: Path) -> Path:  # track.png: the drawing process's own
+        if os.getpid() != here:
+            os._exit(9)
+        return Path(real_track(drawn, path))
+
+    def slow(drawn: Mission, path: Path) -> Path:  # time.png: a helper's
+        if os.getpid() != here:
+            time.sleep(60.0)
+        return Path(real_time(drawn, path))
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "track.png", dies)
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", slow)
+    began = time.monotonic()
+    assert _draw(mission, tmp_path) == []
+    assert time.monotonic() - began < 30.0
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(NAMES)

@@ -104,6 +104,7 @@ def test_a_resumed_sweep_has_a_whole_track_for_every_row(tmp_path: Path) -> None
     results.write_text("".join(lines[:-2]), encoding="utf-8")
     np.save(track_path(out, lost[0]), np.zeros((3, 4), dtype=np.float32))
     track_path(out, lost[1]).unlink()
+    (out / "tracks" / f".{track_path(out, lost[1]).name}.x1y2z3.part").write_bytes(b"\x93NU")
     run_sweep(path, out, workers=1)
     assert len(read_results(results)) == 4
     for run, track in expected.items():

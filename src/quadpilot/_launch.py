@@ -15,8 +15,12 @@ def main() -> None:
     # What is loaded stays loaded: the garbage collector need not go through numba's, numpy's
     # and pydantic's objects again at each collection of the oldest generation, nor at the
     # interpreter's exit (a warm `quadpilot fly` spent about 0.3 s of its 2.5 s on that).
-    gc.freeze()
     try:
-        command_line()
-    finally:
-        gc.freeze()  # the command's objects too: the process is about to end
+        gc.freeze()
+        try:
+            command_line()
+        finally:
+            gc.freeze()  # the command's objects too: the process is about to end
+    except KeyboardInterrupt:  # as the command ends, after its own handling of Ctrl-C
+        sys.stderr.write("quadpilot: interrupted\n")
+        raise SystemExit(130) from None

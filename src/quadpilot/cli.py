@@ -458,34 +458,35 @@ def fly(
         plan = _with_sensing(load_scenario(scenario), sensors, estimator)
         folder_path = out if out is not None else Path("quadpilot-out") / plan.name
         with staged_directory(folder_path, force=force) as folder:
-            with Progress(TextColumn("{task.description}"), BarColumn(),
-                          TextColumn("{task.percentage:>3.0f} % of the route"),
-                          TimeElapsedColumn(), console=console, transient=True,
-                          disable=not console.is_terminal) as bar:
-                task = bar.add_task(f"flying {plan.name}", total=1.0)
-                try:
-                    mission = fly_mission(plan,
-                                          progress=lambda done: bar.update(task, completed=done))
-                except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
-                    mission = stop.mission
-            with _interrupt_held() as pressed:  # Ctrl-C now waits until the log is written
-                if mission.status != "interrupted":
-                    figures.draw(mission, folder)  # drawn elsewhere while the log is written
-                summary = mission.summary()
-                write_json(folder / "summary.json", summary)
-                _write_flight(mission.flight, folder, parquet)
-                scene = scene_of(mission)  # computed once: the replay draws it too
-                write_json(folder / SCENE_FILE, scene)
-            not_drawn: list[str] = []
-            stopped = mission.status == "interrupted" or pressed()
-            if not stopped:
-                try:
-                    not_drawn = figures.result()
-                    if view:
-                        not_drawn += _draw_view(scene, mission, summary, folder)
-                except KeyboardInterrupt:  # the figures drawn so far are whole and kept
-                    stopped = True
-            figures.stop()  # (Ctrl-C: the figures being drawn are given up)
+            try:
+                with Progress(TextColumn("{task.description}"), BarColumn(),
+                              TextColumn("{task.percentage:>3.0f} % of the route"),
+                              TimeElapsedColumn(), console=console, transient=True,
+                              disable=not console.is_terminal) as bar:
+                    task = bar.add_task(f"flying {plan.name}", total=1.0)
+                    try:
+                        mission = fly_mission(
+                            plan, progress=lambda done: bar.update(task, completed=done))
+                    except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
+                        mission = stop.mission
+                with _interrupt_held() as pressed:  # Ctrl-C now waits until the log is written
+                    if mission.status != "interrupted":
+                        figures.draw(mission, folder)  # drawn elsewhere while the log is written
+                    summary = mission.summary()
+                    write_json(folder / "summary.json", summary)
+                    _write_flight(mission.flight, folder, parquet)
+                    scene = scene_of(mission)  # computed once: the replay draws it too
+                    write_json(folder / SCENE_FILE, scene)
+                not_drawn: list[str] = []
+                stopped = mission.status == "interrupted" or pressed()
+                if not stopped:
+                    try:  # the replay written here while the figures are drawn elsewhere
+                        replay = _draw_view(scene, mission, summary, folder) if view else []
+                        not_drawn = figures.result() + replay
+                    except KeyboardInterrupt:  # the figures drawn so far are whole and kept
+                        stopped = True
+            finally:  # before the folder is swapped in or put away: nothing is drawing into it
+                figures.stop()  # (Ctrl-C: the figures being drawn are given up)
     table = Table("", "", show_header=False, box=None)
     for key in ("status", "waypoints_reached", "flight_time_s", "planned_time_s", "path_length_m",
                 "rms_cross_track_m", "max_cross_track_m", "max_tilt_deg", "min_clearance_m",

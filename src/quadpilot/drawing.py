@@ -31,11 +31,16 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, NoReturn
 
+from quadpilot._signals import sigint_ignored
+
 if TYPE_CHECKING:
     from quadpilot.mission import Mission
 
-# how long a drawing process is given to stop after SIGTERM before it is killed
+# how long the drawing processes are given to stop after SIGTERM before they are killed
 STOP_WAIT_S = 10.0
+# how long the figures are waited for before the drawing processes are given up (killed, a
+# process of theirs stuck) and the figures still missing drawn here
+DRAWING_TIMEOUT_S = 300.0
 # the helpers a drawing process has forked, to be stopped with it (none in a helper)
 _helpers: list[int] = []
 
@@ -70,6 +75,10 @@ class FigureProcesses:
             if pid == 0:  # the drawing process: it never returns from here
                 ours.close()
                 _serve(theirs)
+            # a process group of its own (it sets it too, whichever comes first), which its
+            # helpers join: the terminal's Ctrl-C is not theirs, and stopping them stops all
+            with contextlib.suppress(OSError):
+                os.setpgid(pid, pid)
             theirs.close()
             self._pid, self._connection = pid, ours
         return self
@@ -106,49 +115,57 @@ class FigureProcesses:
         if self._sending is not None:
             self._sending.join()
         if self._sent and self._connection is not None:
+            received: tuple[list[str], bool] | None = None
             try:
-                failures, interrupted = self._connection.recv()
-            except EOFError:  # the drawing process died: draw what it left here
-                self.stop()
+                if self._connection.poll(DRAWING_TIMEOUT_S):
+                    received = self._connection.recv()
+            except EOFError:  # the drawing process died
+                pass
             except KeyboardInterrupt:
                 self.stop()
                 raise
-            else:
-                self._reap()
+            self.stop()  # ended (or, stuck or dead, stopped)
+            if received is not None:
+                failures, interrupted = received
                 if interrupted:
                     raise KeyboardInterrupt
                 return list(failures)
-            names = [name for name in names if not (folder / name).exists()]
+            names = [name for name in names if not (folder / name).exists()]  # drawn here
         failures = []
         mission_figures(mission, folder, failures, names)
         return failures
 
     def stop(self) -> None:
-        """Stop the drawing processes, if they run, and wait until they have ended."""
+        """Stop the drawing processes, if they run, and wait until they have ended: SIGTERM to
+        their process group, SIGKILL after :data:`STOP_WAIT_S`.  A Ctrl-C meanwhile is ignored,
+        so that none is left behind, writing into a folder that is being put away."""
         if self._pid is None:
             return
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(self._pid, signal.SIGTERM)
-        self._reap()
+        with sigint_ignored():
+            _signal_group(self._pid, signal.SIGTERM)
+            deadline = time.monotonic() + STOP_WAIT_S
+            with contextlib.suppress(ChildProcessError):  # (already reaped)
+                while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
+                    if time.monotonic() > deadline:
+                        _signal_group(self._pid, signal.SIGKILL)  # its helpers with it
+                        os.waitpid(self._pid, 0)
+                        break
+                    time.sleep(0.005)
+            self._pid = None
+            if self._sending is not None:  # its peer has ended: the send returned or failed
+                self._sending.join()
+            if self._connection is not None:
+                self._connection.close()
+                self._connection = None
 
-    def _reap(self) -> None:
-        if self._pid is None:
-            return
-        pid, self._pid = self._pid, None
-        deadline = time.monotonic() + STOP_WAIT_S
-        with contextlib.suppress(ChildProcessError):  # (already reaped)
-            while os.waitpid(pid, os.WNOHANG) == (0, 0):
-                if time.monotonic() > deadline:
-                    with contextlib.suppress(ProcessLookupError):
-                        os.kill(pid, signal.SIGKILL)
-                    os.waitpid(pid, 0)
-                    break
-                time.sleep(0.005)
-        if self._sending is not None:  # its peer has ended: the send has returned or failed
-            self._sending.join()
-        if self._connection is not None:
-            self._connection.close()
-            self._connection = None
+
+def _signal_group(pid: int, number: int) -> None:
+    """Send ``number`` to the drawing process ``pid``'s group (to it alone if it has none)."""
+    try:
+        os.killpg(pid, number)
+    except OSError:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, number)
 
 
 def _stopped(signum: int, frame: FrameType | None) -> None:
@@ -173,6 +190,8 @@ def _serve(connection: Connection) -> None:
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the command's to pass on
         signal.signal(signal.SIGTERM, _stopped)
+        with contextlib.suppress(OSError):
+            os.setpgid(0, 0)  # (see FigureProcesses.__enter__)
         import gc
 
         import quadpilot.plots
@@ -180,7 +199,7 @@ def _serve(connection: Connection) -> None:
         quadpilot.plots.warm_up()
         gc.freeze()  # matplotlib loaded: its objects are not gone through at every collection
         mission, folder, names = connection.recv()
-        connection.send(_draw_shared(mission, folder, names, drawing_processes()))
+        connection.send(_draw_shared(mission, folder, names, drawing_processes(), connection))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):  # not wanted, or stopped
         code = 1
     except BaseException:  # an error of its own: the command draws what is missing
@@ -189,11 +208,12 @@ def _serve(connection: Connection) -> None:
         os._exit(code)
 
 
-def _draw_shared(mission: Mission, folder: Path, names: list[str], processes: int
-                 ) -> tuple[list[str], bool]:
+def _draw_shared(mission: Mission, folder: Path, names: list[str], processes: int,
+                 connection: Connection) -> tuple[list[str], bool]:
     """Draw the figures ``names`` in ``processes`` processes, this one and helpers forked from
     it: part k is every ``processes``-th figure from the k-th.  A helper that dies leaves its
-    figures to this process."""
+    figures to this process.  (``connection``, to the command, is closed in the helpers: that
+    this process died is seen when it dies.)"""
     global _helpers
 
     parts = [names[k::processes] for k in range(processes)]
@@ -206,6 +226,7 @@ def _draw_shared(mission: Mission, folder: Path, names: list[str], processes: in
             reading, writing = os.pipe()
             pid = os.fork()
             if pid == 0:  # a helper
+                connection.close()
                 _helper(mission, folder, part, writing, [fd for fd, _ in pipes] + [reading])
             os.close(writing)
             _helpers.append(pid)

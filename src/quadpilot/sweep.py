@@ -53,6 +53,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 import quadpilot
+from quadpilot._signals import sigint_ignored
 from quadpilot._types import Number
 from quadpilot.aerodynamics import Aerodynamics
 from quadpilot.errors import InputError, QuadpilotError, describe_validation_error
@@ -569,19 +570,6 @@ def _sigint_blocked(starting_processes: bool = False) -> Iterator[None]:
                 raise KeyboardInterrupt
 
 
-@contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """Ignore Ctrl-C while the workers are stopped, so that a second one cannot cut it short."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _work(connection: Connection, sweep: Sweep, base: Mapping[str, Any], threads: int) -> None:
     """A worker process: says it is ready, then flies each batch of run indices it receives,
     sending each run's row as it finishes and ``("done", None)`` after the batch's last."""
@@ -833,7 +821,7 @@ class DaskEngine(Engine):
                                                 processes=True, dashboard_address=None)
                     self.client = Client(self.cluster)
             except BaseException:  # Ctrl-C while the cluster started: leave nothing running
-                with _sigint_ignored():
+                with sigint_ignored():
                     self.close()
                 raise
         else:
@@ -1078,6 +1066,8 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
         write_json(stamp_path, {"fingerprint": fingerprint, "quadpilot": version,
                                 "draws": DRAWS, "sweep": sweep.model_dump(mode="json")})
     write_json(folder / SCENE_FILE, scenario_scene(scenario))  # the base scenario, for the replay
+    for left in (folder / TRACKS_FOLDER).glob(".run-*.part"):  # a track cut short by a crash
+        left.unlink(missing_ok=True)
     columns = _columns(sweep)
     done = _existing(results_path, columns, sweep.total_runs())
     todo = [index for index in range(sweep.total_runs()) if index not in done]
@@ -1105,7 +1095,7 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
                         if progress is not None:
                             progress(state)
         finally:
-            with _sigint_ignored():  # a second Ctrl-C must not leave workers behind
+            with sigint_ignored():  # a second Ctrl-C must not leave workers behind
                 new_rows.close()
                 engine.close()
     rows = _finish(folder, sweep, columns)
@@ -1135,6 +1125,8 @@ def _keep_track(folder: Path, row: dict[str, Any]) -> None:
     def write(temporary: Path) -> None:
         with open(temporary, "wb") as handle:
             np.save(handle, np.asarray(track, dtype=np.float32))
+            handle.flush()
+            os.fsync(handle.fileno())  # on the disk before its row, as the row is
 
     atomic_write(path, write)
 

@@ -665,7 +665,9 @@ def read_sweep_folder(folder: str | os.PathLike[str]
     root = Path(folder)
     if not (root / SCENE_FILE).is_file():
         raise InputError(f"{root}: a sweep's folder without {SCENE_FILE}: run before sweeps "
-                         "kept what their replay draws; run the sweep again (--force)")
+                         "kept what their replay draws; the same `quadpilot sweep` command again "
+                         "writes it (the runs flown before keep no track; --force flies them "
+                         "all again)")
     scene = read_scene(root / SCENE_FILE)
     results = root / RESULTS_FILE
     if not results.is_file():
