@@ -1,7 +1,7 @@
 """Where the time of a warm ``quadpilot fly`` goes, and the whole command against the command
 as issue 17 found it, measured in the same run.
 
-    python benchmarks/bench_fly.py               # best of 3 (a minute or two)
+    python benchmarks/bench_fly.py               # best of 3 (two or three minutes)
     python benchmarks/bench_fly.py --repeats 5   # steadier numbers on a busy machine
 
 Flies the default scenario (paper-hurdle) once untimed, so that numba's compile cache, the imports
@@ -16,9 +16,11 @@ each in a fresh interpreter, as the command pays them: the import of the command
 flight (numba loading the compiled loop from its cache), the files, the import of the figures'
 module and the figures.  Last, the whole command from the shell, ``python -m quadpilot fly --out
 DIR --force``, warm: its wall time (best of the repeats, after one untimed run, the two taken in
-turn) as it is and as issue 17 found it (the old writer put back, the figures drawn in the
-command's own process one after another, no ``gc.freeze``), and their ratio.  Numbers, never
-pass/fail: this machine is shared and noisy, so each timing is the best of several repeats.
+turn) as it is and as issue 17 found it (the code base at commit 58a3f3e, checked out in a
+temporary git worktree; without git, this code base with the old writer put back, the figures
+drawn in the command's own process one after another and no ``gc.freeze``), and their ratio.
+Numbers, never pass/fail: this machine is shared and noisy, so each timing is the best of
+several repeats.
 """
 
 from __future__ import annotations
@@ -82,6 +84,9 @@ OLD_FLY = textwrap.dedent(
 )
 # The target of issue 17: 3.6 s then, 1.5 s wanted, as a ratio measured in one run
 TARGET_RATIO = 3.6 / 1.5
+# main when issue 17 was taken up (`quadpilot fly` took 3.6 s): the baseline, checked out in a
+# temporary git worktree; where git or the commit is missing, OLD_FLY stands in for it
+ISSUE_START = "58a3f3e"
 
 
 def savetxt_csv(flight: Flight, path: Path) -> Path:
@@ -232,17 +237,45 @@ def fresh_stage_times(repeats: int, scratch: Path) -> dict[str, float]:
     return {name: min(run[name] for run in runs) for name in runs[0]}
 
 
-def shell_fly_times(repeats: int, scratch: Path) -> tuple[float, float]:
+def issue_start_tree(scratch: Path) -> Path | None:
+    """The code base at :data:`ISSUE_START`, checked out in a git worktree under ``scratch``
+    (None when it cannot be: no git, or a clone without that commit)."""
+    root = Path(__file__).resolve().parent.parent
+    tree = scratch / "issue-17-start"
+    try:
+        made = subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach",
+                               str(tree), ISSUE_START], capture_output=True)
+    except OSError:
+        return None
+    return tree if made.returncode == 0 else None
+
+
+def remove_tree(tree: Path) -> None:
+    root = Path(__file__).resolve().parent.parent
+    subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)],
+                   capture_output=True)
+
+
+def shell_fly_times(repeats: int, scratch: Path, baseline: Path | None
+                    ) -> tuple[float, float]:
     """Best wall times of ``quadpilot fly`` (the default scenario) from the shell, warm (after
-    one untimed run of each), as it is and as issue 17 found it (:data:`OLD_FLY`); the two
+    one untimed run of each: the baseline's first compiles its kernels, a minute), as it is and
+    as issue 17 found it: the code base at ``baseline`` (a checkout of :data:`ISSUE_START`), or
+    without one this code base with the old parts put back (:data:`OLD_FLY`).  The two are
     taken in turn, so that a machine that slows down or speeds up meanwhile slows both."""
-    commands = [[sys.executable, "-m", "quadpilot"], [sys.executable, "-c", OLD_FLY]]
+    environment = dict(os.environ)
+    old = [sys.executable, "-c", OLD_FLY]
+    if baseline is not None:
+        old = [sys.executable, "-m", "quadpilot"]
+        environment_old = {**environment, "PYTHONPATH": str(baseline / "src")}
+    commands = [([sys.executable, "-m", "quadpilot"], environment),
+                (old, environment_old if baseline is not None else environment)]
     best = [math.inf, math.inf]
     for round_ in range(repeats + 1):
-        for which, command in enumerate(commands):
+        for which, (command, env) in enumerate(commands):
             started = time.perf_counter()
             subprocess.run([*command, "fly", "--out", str(scratch / f"shell-{which}"),
-                            "--force"], check=True, capture_output=True)
+                            "--force"], check=True, capture_output=True, env=env)
             if round_ > 0:  # the first round only warms
                 best[which] = min(best[which], time.perf_counter() - started)
     return best[0], best[1]
@@ -258,7 +291,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch_name:
         scratch = Path(scratch_name)
         times, figures = stage_times(repeats, scratch)
-        new_fly, old_fly = shell_fly_times(repeats, scratch)
+        baseline = issue_start_tree(scratch)
+        try:
+            new_fly, old_fly = shell_fly_times(repeats, scratch, baseline)
+        finally:
+            if baseline is not None:
+                remove_tree(baseline)
         fresh = fresh_stage_times(repeats, scratch)
         rows = len(fly_mission(SCENARIO).flight)
 
@@ -281,8 +319,10 @@ def main() -> None:
     print(f"flight.csv: Flight.to_csv / np.savetxt %.17g, same run: {times[old] / csv:.1f}x "
           f"faster ({csv:.3f} s against {times[old]:.3f} s)")
     print(f"`quadpilot fly` from the shell, warm, best of {repeats} taken in turn: "
-          f"{new_fly:.2f} s; as issue 17 found it (the old CSV writer, the figures one after "
-          f"another in the command's process, no gc.freeze) {old_fly:.2f} s: "
+          f"{new_fly:.2f} s; as issue 17 found it ("
+          + (f"commit {ISSUE_START}" if baseline is not None else
+             "no git checkout: this code with the old CSV writer, the figures one after another "
+             "in the command's process, no gc.freeze") + f") {old_fly:.2f} s: "
           f"{old_fly / new_fly:.2f}x faster (the issue's target: 3.6 s to 1.5 s, "
           f"{TARGET_RATIO:.1f}x; {cpu_count} cores here, figures drawn in "
           f"{drawing_processes()} processes)")

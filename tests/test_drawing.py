@@ -4,6 +4,7 @@ leaves no half-written file and no process behind."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -209,8 +210,11 @@ def test_a_second_ctrl_c_while_stopping_is_ignored(
             started.touch()
             try:
                 time.sleep(60.0)
-            except KeyboardInterrupt:  # SIGTERM: a cleanup that takes a while
-                time.sleep(1.0)
+            except KeyboardInterrupt:  # SIGTERM: a cleanup that takes a second
+                until = time.monotonic() + 1.0
+                while time.monotonic() < until:
+                    with contextlib.suppress(KeyboardInterrupt):  # (SIGTERM again)
+                        time.sleep(0.05)
                 raise
 
         atomic_write(path, write)
@@ -218,18 +222,27 @@ def test_a_second_ctrl_c_while_stopping_is_ignored(
 
     monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", slow_to_stop)
     folder = tmp_path / "out"
-    before = signal.getsignal(signal.SIGINT)
-    with FigureProcesses() as figures:
-        figures.draw(mission, folder)
-        while not started.exists():
-            time.sleep(0.01)
-        pressed = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
-        pressed.start()
-        began = time.monotonic()
-        figures.stop()  # would raise KeyboardInterrupt if the Ctrl-C were heard
-        assert time.monotonic() - began > 0.9  # the Ctrl-C came while it waited
-        pressed.join()
-    assert signal.getsignal(signal.SIGINT) is before
+    heard: list[int] = []  # a Ctrl-C outside the stop: told here, not stopping the test run
+
+    def hear(signum: int, frame: object) -> None:
+        heard.append(signum)
+
+    before = signal.signal(signal.SIGINT, hear)
+    try:
+        with FigureProcesses() as figures:
+            figures.draw(mission, folder)
+            while not started.exists():
+                time.sleep(0.01)
+            pressed = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+            pressed.start()
+            began = time.monotonic()
+            figures.stop()  # ignores the Ctrl-C
+            stopping = time.monotonic() - began
+            pressed.join()
+        assert stopping > 0.9 and heard == []  # the Ctrl-C came while it stopped, unheard
+        assert signal.getsignal(signal.SIGINT) is hear  # the handler before the stop, back
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert _leftovers(folder) == []
 
 

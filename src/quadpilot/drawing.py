@@ -169,7 +169,10 @@ def _signal_group(pid: int, number: int) -> None:
 
 
 def _stopped(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM in a drawing process: stop its helpers too, and stop drawing."""
+    """SIGTERM in a drawing process: stop its helpers too, and stop drawing.  Once: the next
+    (the group's and the one passed on may both reach a helper) must not cut short the removal
+    of a figure half written."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     for helper in _helpers:
         with contextlib.suppress(ProcessLookupError):
             os.kill(helper, signal.SIGTERM)

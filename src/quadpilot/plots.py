@@ -34,6 +34,12 @@ PNG_COMPRESSION = 1
 
 def save_figure(figure: Any, path: str | os.PathLike[str]) -> Path:
     """Write a matplotlib figure as PNG, complete or not at all, and close it."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+    if isinstance(figure.get_layout_engine(), PlaceHolderLayoutEngine):
+        # laid out in place (tight_layout): without this, savefig would draw the whole figure
+        # once more before drawing it, to lay it out again
+        figure.set_layout_engine(None)
     try:
         return atomic_write(path, lambda temporary: figure.savefig(
             temporary, format="png", dpi=120, pil_kwargs={"compress_level": PNG_COMPRESSION}))
