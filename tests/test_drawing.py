@@ -9,6 +9,7 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,21 @@ def _draw(mission: Mission, folder: Path) -> list[str]:
     with FigureProcesses() as figures:
         figures.draw(mission, folder)
         return figures.result()
+
+
+def _in_drawing_processes(monkeypatch: pytest.MonkeyPatch, name: str,
+                          action: Callable[[], object]) -> None:
+    """Figure ``name`` does ``action`` first when drawn in a drawing process (not when drawn
+    here), then is drawn as it is."""
+    here = os.getpid()
+    real = quadpilot.plots.MISSION_FIGURES[name]
+
+    def draw(drawn: Mission, path: Path) -> Path:
+        if os.getpid() != here:
+            action()
+        return Path(real(drawn, path))
+
+    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, name, draw)
 
 
 def _leftovers(folder: Path) -> list[str]:
@@ -99,15 +115,7 @@ def test_failures_in_both_halves_are_told_in_drawing_order(
 def test_a_drawing_process_that_dies_leaves_its_figures_to_the_command(
     mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    here = os.getpid()
-    real = quadpilot.plots.MISSION_FIGURES["time.png"]
-
-    def deadly(drawn: Mission, path: Path) -> Path:
-        if os.getpid() != here:
-            os._exit(9)  # as a crash would, with nothing sent
-        return real(drawn, path)
-
-    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", deadly)
+    _in_drawing_processes(monkeypatch, "time.png", lambda: os._exit(9))  # as a crash would
     assert _draw(mission, tmp_path) == []
     assert sorted(path.name for path in tmp_path.iterdir()) == sorted(NAMES)
 
@@ -249,15 +257,8 @@ def test_a_second_ctrl_c_while_stopping_is_ignored(
 def test_drawing_that_hangs_is_given_up_and_done_here(
     mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    here = os.getpid()
-    real = quadpilot.plots.MISSION_FIGURES["time.png"]
-
-    def stuck(drawn: Mission, path: Path) -> Path:
-        if os.getpid() != here:
-            time.sleep(120.0)  # as a lock held at the fork would hold it, for ever
-        return real(drawn, path)
-
-    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", stuck)
+    # as a lock held at the fork would hold it, for ever
+    _in_drawing_processes(monkeypatch, "time.png", lambda: time.sleep(120.0))
     monkeypatch.setattr(quadpilot.drawing, "DRAWING_TIMEOUT_S", 5.0)
     began = time.monotonic()
     with FigureProcesses() as figures:
@@ -276,22 +277,8 @@ def test_a_drawing_process_that_dies_is_seen_at_once(
 ) -> None:
     """Its helpers hold no copy of the pipe to the command: its death is seen while a helper
     still draws, and the helper is stopped with it."""
-    here = os.getpid()
-    real_track = quadpilot.plots.MISSION_FIGURES["track.png"]
-    real_time = quadpilot.plots.MISSION_FIGURES["time.png"]
-
-    def dies(drawn: Mission, path: Path) -> Path:  # track.png: the drawing process's own
-        if os.getpid() != here:
-            os._exit(9)
-        return Path(real_track(drawn, path))
-
-    def slow(drawn: Mission, path: Path) -> Path:  # time.png: a helper's
-        if os.getpid() != here:
-            time.sleep(60.0)
-        return Path(real_time(drawn, path))
-
-    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "track.png", dies)
-    monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", slow)
+    _in_drawing_processes(monkeypatch, "track.png", lambda: os._exit(9))  # its own figure
+    _in_drawing_processes(monkeypatch, "time.png", lambda: time.sleep(60.0))  # a helper's
     began = time.monotonic()
     assert _draw(mission, tmp_path) == []
     assert time.monotonic() - began < 30.0

@@ -235,6 +235,17 @@ def _time_panels(table: Mapping[str, np.ndarray], rows: np.ndarray
     return panels
 
 
+def _scene_layout() -> dict[str, Any]:
+    """The 3-D panel's layout: its axes named, to scale, seen from afar."""
+    return {"xaxis": {"title": {"text": "east [m]"}},
+            "yaxis": {"title": {"text": "north [m]"}},
+            "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
+            # from farther than plotly's default, so that a long scene is all in view
+            "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
+            # off the page's left edge: the altitude axis's title would be cut there
+            "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}}
+
+
 def _draw_scene(go: Any, figure: Any, scene: Mapping[str, Any], drawn: np.ndarray) -> float:
     """Draw the scene into ``figure``'s 3-D panel (row 1, column 1): the ground, a little wider
     than everything on it, the hurdles, their grown outlines, the planned route and
@@ -404,13 +415,7 @@ def build_figure(scene: Mapping[str, Any], table: Mapping[str, np.ndarray],
                                                                "b": 90},
         legend={"orientation": "h", "x": 0.0, "y": -0.1, "yanchor": "top",
                 "font": {"size": 11}},
-        scene={"xaxis": {"title": {"text": "east [m]"}},
-               "yaxis": {"title": {"text": "north [m]"}},
-               "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
-               # from farther than plotly's default, so that a long scene is all in view
-               "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
-               # off the page's left edge: the altitude axis's title would be cut there
-               "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}},
+        scene=_scene_layout(),
         updatemenus=[{"type": "buttons", "direction": "left", "x": 0.0, "y": -0.02,
                       "xanchor": "left", "yanchor": "top", "showactive": False,
                       "buttons": [{"label": "▶ play", "method": "animate", "args": [None, play]},
@@ -538,11 +543,7 @@ def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str
         margin={"l": 40, "r": 10, "t": 70, "b": 40},
         legend={"orientation": "h", "x": 0.0, "y": -0.02, "yanchor": "top",
                 "font": {"size": 11}},
-        scene={"xaxis": {"title": {"text": "east [m]"}},
-               "yaxis": {"title": {"text": "north [m]"}},
-               "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
-               "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
-               "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}})
+        scene=_scene_layout())
     return figure
 
 
