@@ -1,7 +1,7 @@
 """How fast quadpilot flies, against a baseline measured in the same run.
 
     python benchmarks/bench_speed.py            # the full figures (about a minute)
-    python benchmarks/bench_speed.py --quick    # shorter flights, the same lines
+    python benchmarks/bench_speed.py --quick    # shorter flights, the same lines (no cold fly)
 
 Prints RK4 steps per second of the compiled open-loop loop for a 60 s flight at dt = 1 ms, the same
 flight through ``scipy.integrate.solve_ivp`` (one call per 1 ms step with the rotor speeds held, the
@@ -155,24 +155,28 @@ def planning_time() -> float:
     return (time.perf_counter() - started) / len(plans) * 1e3
 
 
-def shell_fly_times() -> tuple[float, float]:
+def shell_fly_times(cold: bool = True) -> tuple[float | None, float]:
     """Wall time of ``quadpilot fly`` (the default, paper-hurdle) from the shell, empty cache
-    then warm."""
+    then warm; without ``cold``, warm only (the compile cache of the code base, warmed by one
+    untimed run), and None for the empty cache's."""
     with tempfile.TemporaryDirectory() as scratch:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(scratch, "cache")}
+        env = dict(os.environ)
+        if cold:
+            env["NUMBA_CACHE_DIR"] = os.path.join(scratch, "cache")
         times = []
-        for run in range(3):
+        for run in range(3 if cold else 2):
             started = time.perf_counter()
             subprocess.run([sys.executable, "-m", "quadpilot", "fly", "--out",
                             os.path.join(scratch, f"out{run}")], env=env, check=True,
                            capture_output=True)
             times.append(time.perf_counter() - started)
-    return times[0], min(times[1:])
+    return (times[0] if cold else None), min(times[1:])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="shorter flights, fewer repeats")
+    parser.add_argument("--quick", action="store_true",
+                        help="shorter flights, fewer repeats, no cold `quadpilot fly`")
     args = parser.parse_args()
     seconds, baseline_seconds, repeats = (6.0, 1.0, 3) if args.quick else (60.0, 60.0, 5)
 
@@ -292,9 +296,10 @@ def main() -> None:
     print(f"square-with-hurdles mission, geometric avoider ({hurdle_time:.1f} s simulated):"
           f" {hurdle_time / hurdle_wall:,.0f}x real time ({hurdle_wall * 1e3:.0f} ms)")
     print(f"planning a detour (visibility graph + Dijkstra), per replan: {planning_time():.2f} ms")
-    cold_fly, warm_fly = shell_fly_times()
+    cold_fly, warm_fly = shell_fly_times(cold=not args.quick)  # (compiling all of it: 40 s)
+    cold_text = "not timed with --quick" if cold_fly is None else f"{cold_fly:.2f} s"
     print(f"`quadpilot fly` from the shell (import, fly, write log and figures): cold"
-          f" {cold_fly:.2f} s, warm {warm_fly:.2f} s")
+          f" {cold_text}, warm {warm_fly:.2f} s")
 
     environment = qp.Environment(atmosphere="coesa76", ground=False)
     schedule = rotor_schedule(vehicle, environment, seconds)
