@@ -259,7 +259,7 @@ def test_drawing_that_hangs_is_given_up_and_done_here(
 ) -> None:
     # as a lock held at the fork would hold it, for ever
     _in_drawing_processes(monkeypatch, "time.png", lambda: time.sleep(120.0))
-    monkeypatch.setattr(quadpilot.drawing, "DRAWING_TIMEOUT_S", 5.0)
+    monkeypatch.setattr(quadpilot.drawing, "DRAWING_TIMEOUT_S", 2.0)
     began = time.monotonic()
     with FigureProcesses() as figures:
         pid = figures._pid
