@@ -4,6 +4,7 @@ track, a figure that cannot be drawn.  Nothing flown is lost, and nothing looks 
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 
 import quadpilot as qp
+import quadpilot.cli
 import quadpilot.plots
 from quadpilot.cli import main
 from quadpilot.guidance.waypoints import WaypointFollower
@@ -216,6 +218,45 @@ def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
     rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
     assert len(rows) == 1 + round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001) + 1
     assert _summary(tmp_path / "run")["status"] == "completed"
+
+
+def test_a_ctrl_c_that_compiled_code_swallows_still_stops_the_command(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    """A Ctrl-C that lands while compiled code calls back into Python (as llvmlite's object
+    cache does while numba loads a kernel) is dropped by ctypes: the flight flies on to its
+    end, and the command then stops as after a Ctrl-C after the flight (the log whole, 130),
+    with one line and no "Exception ignored" report."""
+    import ctypes
+
+    (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
+    real = qp.fly
+    swallowed: list[bool] = []
+
+    def through_a_callback(plan: Any, **options: Any) -> Any:
+        compare_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+
+        def compare(left: object, right: object) -> int:
+            swallowed.append(True)
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands in the callback
+            return 0
+
+        items = (ctypes.c_int * 2)(1, 2)
+        ctypes.CDLL(None).qsort(items, 2, ctypes.sizeof(ctypes.c_int), compare_type(compare))
+        return real(plan, **options)  # flown on: the KeyboardInterrupt went nowhere
+
+    monkeypatch.setattr(quadpilot.cli, "fly_mission", through_a_callback)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert swallowed
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "interrupted after the flight (completed)" in err, err
+    assert _summary(tmp_path / "run")["status"] == "completed"
+    rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
+    assert len(rows) == 1 + round(_summary(tmp_path / "run")["simulated_time_s"] / 0.001) + 1
 
 
 def test_ctrl_c_while_the_figures_are_drawn_keeps_the_files(

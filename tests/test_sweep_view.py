@@ -206,9 +206,23 @@ def test_the_command_line_views_a_sweep_and_says_what_it_lacks(
     scene, rows, tracks = view.read_sweep_folder(copy)
     assert tracks == {}
     figure = view.build_sweep_figure(scene, rows, tracks)
-    assert "8 runs have no track" in figure.layout.title.text
+    assert "8 runs flown without a readable track in tracks/" in figure.layout.title.text
+    assert "hover a track" not in figure.layout.title.text  # there is none to hover
     # one flight's video, not a sweep's
     result = _run("animate", "copy", "--out", "sweep.gif", cwd=tmp_path)
     assert result.returncode == 2 and result.stderr.count("\n") == 1
     assert "a sweep's folder, not one flight's: `quadpilot view` shows its runs" in result.stderr
     assert not (tmp_path / "sweep.gif").exists()
+
+
+def test_the_title_says_which_runs_have_no_track(swept: tuple[Path, Path]) -> None:
+    _, out = swept
+    scene, rows, tracks = view.read_sweep_folder(out)
+    rows = [*rows, {**rows[0], "run": "8", "status": "invalid", "min_clearance_m": "",
+                    "rms_cross_track_m": ""}]
+    del tracks[3]  # as a track file deleted or damaged would leave it
+    title = view.build_sweep_figure(scene, rows, tracks).layout.title.text
+    assert "9 runs, 4 completed" in title
+    assert "; 1 run never flew (invalid or error)" in title
+    assert "; 1 run flown without a readable track in tracks/" in title
+    assert "(hover a track for its run)" in title

@@ -186,6 +186,7 @@ def test_fly_view_writes_the_replay_and_view_rewrites_it(tmp_path: Path) -> None
     ("empty", "has no scene.json: not a quadpilot fly folder"),
     ("sweep", "a sweep's folder without scene.json: run before sweeps kept what their replay "
               "draws"),
+    ("results-only", "has a results.csv but no sweep.json: not a whole sweep's folder"),
     ("bad-scene", "scene.json: not readable JSON"),
     ("bad-log", "flight.csv: not a readable flight log"),
     ("no-log", "flight.csv: not found"),
@@ -199,6 +200,8 @@ def test_a_folder_that_cannot_be_replayed_is_one_line_and_writes_nothing(
     if setup == "sweep":
         (folder / "results.csv").write_text("run\n")
         (folder / "sweep.json").write_text("{}")
+    if setup == "results-only":
+        (folder / "results.csv").write_text("run,status\n0,completed\n")
     if setup == "bad-scene":
         (folder / "scene.json").write_text("{nope")
     if setup in ("bad-log", "no-log"):

@@ -464,11 +464,12 @@ def fly(
                               TimeElapsedColumn(), console=console, transient=True,
                               disable=not console.is_terminal) as bar:
                     task = bar.add_task(f"flying {plan.name}", total=1.0)
-                    try:
-                        mission = fly_mission(
-                            plan, progress=lambda done: bar.update(task, completed=done))
-                    except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
-                        mission = stop.mission
+                    with _interrupt_noted() as noted:
+                        try:
+                            mission = fly_mission(
+                                plan, progress=lambda done: bar.update(task, completed=done))
+                        except FlightInterrupted as stop:  # Ctrl-C: keep what was flown
+                            mission = stop.mission
                 with _interrupt_held() as pressed:  # Ctrl-C now waits until the log is written
                     if mission.status != "interrupted":
                         figures.draw(mission, folder)  # drawn elsewhere while the log is written
@@ -478,7 +479,8 @@ def fly(
                     scene = scene_of(mission)  # computed once: the replay draws it too
                     write_json(folder / SCENE_FILE, scene)
                 not_drawn: list[str] = []
-                stopped = mission.status == "interrupted" or pressed()
+                # (a Ctrl-C that a callback of numba's compiled code swallowed stops it here)
+                stopped = mission.status == "interrupted" or pressed() or noted()
                 if not stopped:
                     try:  # the replay written here while the figures are drawn elsewhere
                         replay = _draw_view(scene, mission, summary, folder) if view else []
@@ -523,6 +525,39 @@ def fly(
                      markup=False, highlight=False, soft_wrap=True)
     if mission.status != "completed":
         _fail(f"{plan.name}: {mission.status}: {mission.message}", EXIT_FLIGHT_FAILED)
+
+
+@contextlib.contextmanager
+def _interrupt_noted() -> Iterator[Callable[[], bool]]:
+    """Ctrl-C as always (a KeyboardInterrupt), and noted: yields a function that says whether
+    Ctrl-C was pressed in the block.  A KeyboardInterrupt raised while numba's compiled code is
+    calling back into Python (llvmlite's object cache, as a kernel loads) is dropped by ctypes,
+    which would print it as an exception ignored: the note keeps it, and it is not printed.
+    Where Ctrl-C is not Python's usual KeyboardInterrupt (ignored, or handled by someone else),
+    nothing is changed."""
+    pressed: list[bool] = []
+    if (threading.current_thread() is not threading.main_thread()  # signals reach only main
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield lambda: False
+        return
+
+    def note(signum: int, frame: FrameType | None) -> None:
+        pressed.append(True)
+        raise KeyboardInterrupt
+
+    unraisable = sys.unraisablehook
+
+    def drop_noted(report: Any) -> None:
+        if not (pressed and report.exc_type is KeyboardInterrupt):
+            unraisable(report)
+
+    signal.signal(signal.SIGINT, note)
+    sys.unraisablehook = drop_noted
+    try:
+        yield lambda: bool(pressed)
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        sys.unraisablehook = unraisable
 
 
 @contextlib.contextmanager

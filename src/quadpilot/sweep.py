@@ -62,7 +62,7 @@ from quadpilot.mission import ESTIMATION_FIELDS, fly, fly_many, track_of
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.sensors import SECTIONS as SENSOR_SECTIONS
-from quadpilot.view import SCENE_FILE, VIEW_FILE, scenario_scene
+from quadpilot.view import SCENE_FILE, TRACKS_FOLDER, VIEW_FILE, scenario_scene
 from quadpilot.wind import run_seed
 
 Value = Number | list[Number]
@@ -345,7 +345,6 @@ def run_one(sweep: Sweep, base: Mapping[str, Any], index: int) -> dict[str, Any]
 SLOTS = 16
 # Each run's track is kept (for the sweep's replay) through about this many of its log's rows
 TRACK_POINTS = 300
-TRACKS_FOLDER = "tracks"
 
 
 def run_batch(sweep: Sweep, base: Mapping[str, Any], indices: Sequence[int]

@@ -240,8 +240,9 @@ def _scene_layout() -> dict[str, Any]:
     return {"xaxis": {"title": {"text": "east [m]"}},
             "yaxis": {"title": {"text": "north [m]"}},
             "zaxis": {"title": {"text": "altitude [m]"}}, "aspectmode": "data",
-            # from farther than plotly's default, so that a long scene is all in view
-            "camera": {"eye": {"x": 1.55, "y": 1.55, "z": 1.05}},
+            # from farther than plotly's default, so that a long scene and the altitude axis's
+            # labels and title are all in view (nearer, they were cut at the panel's left edge)
+            "camera": {"eye": {"x": 1.85, "y": 1.85, "z": 1.2}},
             # off the page's left edge: the altitude axis's title would be cut there
             "domain": {"x": [0.04, 0.58], "y": [0.0, 1.0]}}
 
@@ -436,6 +437,12 @@ STATUS_COLOURS = {"completed": "#2ca02c", "off_track": "#ff7f0e", "time_limit": 
                   "error": "#111111", "interrupted": "#7f7f7f"}
 OTHER_STATUS_COLOUR = "#bbbbbb"
 MAX_SWEEP_TRACKS = 500  # a sweep's replay draws at most this many runs' tracks
+NEVER_FLOWN = ("invalid", "error")  # a sweep's rows of runs that never flew: they keep no track
+TRACKS_FOLDER = "tracks"  # (quadpilot.sweep.TRACKS_FOLDER)
+
+
+def _runs(count: int) -> str:
+    return f"{count} run" + ("" if count == 1 else "s")
 
 
 def sweep_runs_drawn(rows: Sequence[Mapping[str, str]], tracks: Mapping[int, np.ndarray],
@@ -526,6 +533,9 @@ def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str
                           "<extra></extra>"), row=panel, col=2)
         figure.update_yaxes(title_text="runs", tick0=0,
                             dtick=max(1, math.ceil(int(in_bin.max()) / 6)), row=panel, col=2)
+        pad = 0.04 * float(edges[-1] - edges[0])  # the outer bars clear of the axis's ends
+        figure.update_xaxes(range=[float(edges[0]) - pad, float(edges[-1]) + pad], row=panel,
+                            col=2)
     total = len(rows)
     completed = counts.get("completed", 0)
     title = (f"sweep of {scene.get('name', 'a scenario')}: {total} runs, {completed} completed "
@@ -533,11 +543,17 @@ def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str
     with_track = sum(1 for row in rows if int(row["run"]) in tracks)
     if len(drawn) < with_track:
         title += f"; {len(drawn)} of {with_track} tracks drawn, every failed run's first"
-    if with_track < total:
-        title += f"; {total - with_track} runs have no track (never flown, or run before " \
-                 "sweeps kept them)"
+    without = [row for row in rows if int(row["run"]) not in tracks]
+    never = sum(1 for row in without if row.get("status") in NEVER_FLOWN)
+    if never:
+        title += f"; {_runs(never)} never flew ({' or '.join(NEVER_FLOWN)})"
+    if len(without) > never:
+        title += (f"; {_runs(len(without) - never)} flown without a readable track in "
+                  f"{TRACKS_FOLDER}/ (run before sweeps kept them, or the file missing or "
+                  "damaged)")
     title += ("<br><sup>the hurdles and the route drawn are the base scenario's; each run's own "
-              "values are in results.csv (hover a track for its run)</sup>")
+              "values are in results.csv" + (" (hover a track for its run)" if drawn else "")
+              + "</sup>")
     figure.update_layout(
         title={"text": title, "x": 0.01, "font": {"size": 15}}, height=820,
         margin={"l": 40, "r": 10, "t": 70, "b": 40},
@@ -633,6 +649,9 @@ def read_fly_folder(folder: str | os.PathLike[str]
     if is_sweep_folder(root):
         raise InputError(f"{root}: a sweep's folder, not one flight's: `quadpilot view` shows "
                          "its runs")
+    if (root / RESULTS_FILE).is_file() and not (root / SCENE_FILE).is_file():
+        raise InputError(f"{root}: has a {RESULTS_FILE} but no {SWEEP_STAMP}: not a whole sweep's "
+                         "folder, nor a fly folder")
     if not (root / SCENE_FILE).is_file():
         raise InputError(f"{root}: has no {SCENE_FILE}: not a quadpilot fly folder, or one "
                          f"written before the replay existed (fly it again)")
