@@ -14,13 +14,13 @@ staged output folder made and swapped into place.  Beside ``flight.csv`` it time
 ``np.savetxt`` with ``%.17g``, on the same log, and prints the ratio.  Then the same stages once
 each in a fresh interpreter, as the command pays them: the import of the command line, the first
 flight (numba loading the compiled loop from its cache), the files, the import of the figures'
-module and the figures.  Last, the whole command from the shell, ``python -m quadpilot fly --out
-DIR --force``, warm: its wall time (best of the repeats, after one untimed run, the two taken in
-turn) as it is and as issue 17 found it (the code base at commit 58a3f3e, checked out in a
-temporary git worktree; without git, this code base with the old writer put back, the figures
-drawn in the command's own process one after another and no ``gc.freeze``), and their ratio.
-Numbers, never pass/fail: this machine is shared and noisy, so each timing is the best of
-several repeats.
+module and the figures.  Last, the whole command from the shell, ``python -m quadpilot fly --out DIR
+--force``, warm (numba's cache and the modules' bytecode on disk): its wall time (best of the
+repeats, after one untimed run, the two taken in turn) as it is and as issue 17 found it (the code
+base at commit 58a3f3e, checked out in a temporary git worktree; without git, this code base with
+the old writer put back, the figures drawn in the command's own process one after another and no
+``gc.freeze``), and their ratio.  Numbers, never pass/fail: this machine is shared and noisy, so
+each timing is the best of several repeats.
 """
 
 from __future__ import annotations
@@ -226,14 +226,24 @@ FRESH_STAGES = textwrap.dedent(
 )
 
 
+def warm_environment() -> dict[str, str]:
+    """This process's environment for a warm command: its modules' bytecode cached on disk too,
+    as on a user's machine (an environment that says not to write it, as this workplace's does,
+    leaves a code base whose folder has none compiling its modules afresh at every run, about
+    0.1 s of a ``quadpilot fly``)."""
+    return {name: value for name, value in os.environ.items()
+            if name != "PYTHONDONTWRITEBYTECODE"}
+
+
 def fresh_stage_times(repeats: int, scratch: Path) -> dict[str, float]:
     """Each stage's best time over ``repeats`` fresh interpreters (after one untimed), s."""
     folder = scratch / "fresh"
     folder.mkdir()
     command = [sys.executable, "-c", FRESH_STAGES, str(folder)]
-    subprocess.run(command, check=True, capture_output=True)  # warm: the caches on disk
-    runs = [json.loads(subprocess.run(command, check=True, capture_output=True,
-                                      text=True).stdout) for _ in range(repeats)]
+    environment = warm_environment()
+    subprocess.run(command, check=True, capture_output=True, env=environment)  # warm the caches
+    runs = [json.loads(subprocess.run(command, check=True, capture_output=True, text=True,
+                                      env=environment).stdout) for _ in range(repeats)]
     return {name: min(run[name] for run in runs) for name in runs[0]}
 
 
@@ -263,7 +273,7 @@ def shell_fly_times(repeats: int, scratch: Path, baseline: Path | None
     as issue 17 found it: the code base at ``baseline`` (a checkout of :data:`ISSUE_START`), or
     without one this code base with the old parts put back (:data:`OLD_FLY`).  The two are
     taken in turn, so that a machine that slows down or speeds up meanwhile slows both."""
-    environment = dict(os.environ)
+    environment = warm_environment()
     old = [sys.executable, "-c", OLD_FLY]
     if baseline is not None:
         old = [sys.executable, "-m", "quadpilot"]
