@@ -1,8 +1,40 @@
 """The console entry point: loads the command line, so that a Ctrl-C while numba, scipy and
-matplotlib are still loading is one line and exit 130, like a Ctrl-C at any other moment."""
+matplotlib are still loading is one line and exit 130, like a Ctrl-C at any other moment; and,
+the command done, ends the process without taking the interpreter apart (:func:`run`)."""
 
+import atexit
 import gc
+import os
 import sys
+import threading
+from typing import NoReturn
+
+
+def run() -> NoReturn:
+    """The ``quadpilot`` console script and ``python -m quadpilot``: :func:`main`, then the
+    process ends with its exit code at once.  The command has closed its files and ended its
+    processes by then; what Python would still do is take apart every object of numba, LLVM,
+    scipy and pyarrow, one by one, about 0.1 s after a flight (of a warm ``quadpilot fly``'s
+    2.3 s) that changes nothing.  The exit handlers (``atexit``) run all the same, and where a
+    thread is still running, or the console cannot be flushed (a closed pipe), Python ends the
+    process as usual, and says so."""
+    try:
+        main()
+        code = 0
+    except SystemExit as stop:
+        if stop.code is None or isinstance(stop.code, int):
+            code = stop.code or 0
+        else:  # sys.exit("message"): Python's own way, the message on stderr and exit 1
+            raise
+    if threading.active_count() > 1:
+        raise SystemExit(code)
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        raise SystemExit(code) from None
+    os._exit(code)
 
 
 def main() -> None:

@@ -1,0 +1,91 @@
+"""The console entry point ends the process as soon as the command is done (``_launch.run``):
+with the command's exit code, its output flushed and the exit handlers run; as Python would end
+it where a thread still runs or the command exits with a message."""
+
+from __future__ import annotations
+
+import atexit
+import os
+import subprocess
+import sys
+import textwrap
+import threading
+from pathlib import Path
+
+import pytest
+
+from quadpilot import _launch
+from quadpilot.scenario import built_in_scenarios
+
+
+def test_the_output_is_flushed_and_the_exit_handlers_run(tmp_path: Path) -> None:
+    marker = tmp_path / "exit-handler-ran"
+    script = textwrap.dedent(f"""
+        import atexit, sys
+        atexit.register(lambda: open({str(marker)!r}, "w").write("ran"))
+        sys.argv = ["quadpilot", "scenarios"]
+        from quadpilot._launch import run
+        run()
+    """)
+    # stdout a pipe: block-buffered, so what is not flushed before the process ends is lost
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    listed = [line.split(":", 1)[0] for line in result.stdout.splitlines() if line]
+    assert listed == list(built_in_scenarios())
+    assert marker.read_text() == "ran"
+
+
+def test_the_commands_exit_code_is_kept(tmp_path: Path) -> None:
+    result = subprocess.run([sys.executable, "-m", "quadpilot", "fly", "no-such-scenario",
+                             "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "no-such-scenario" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+class _Ended(Exception):
+    pass
+
+
+def _ending(monkeypatch: pytest.MonkeyPatch, exit_code: object, threads: int) -> list[str]:
+    """Make ``_launch.main`` exit with ``exit_code``, ``threads`` threads seem to run, and record
+    what ``run`` does then (the exit handlers run, the process ended with a code)."""
+    events: list[str] = []
+
+    def main() -> None:
+        raise SystemExit(exit_code)
+
+    def end(code: int) -> None:
+        events.append(f"ended {code}")
+        raise _Ended
+
+    monkeypatch.setattr(_launch, "main", main)
+    monkeypatch.setattr(threading, "active_count", lambda: threads)
+    monkeypatch.setattr(atexit, "_run_exitfuncs", lambda: events.append("handlers"))
+    monkeypatch.setattr(os, "_exit", end)
+    return events
+
+
+@pytest.mark.parametrize(("exit_code", "code"), [(None, 0), (0, 0), (2, 2), (130, 130)])
+def test_the_process_ends_after_the_exit_handlers(monkeypatch: pytest.MonkeyPatch,
+                                                  exit_code: int | None, code: int) -> None:
+    events = _ending(monkeypatch, exit_code, threads=1)
+    with pytest.raises(_Ended):
+        _launch.run()
+    assert events == ["handlers", f"ended {code}"]
+
+
+def test_a_running_thread_is_waited_for_as_python_does(monkeypatch: pytest.MonkeyPatch) -> None:
+    events = _ending(monkeypatch, 3, threads=2)
+    with pytest.raises(SystemExit) as stop:
+        _launch.run()
+    assert stop.value.code == 3 and events == []
+
+
+def test_an_exit_with_a_message_is_left_to_python(monkeypatch: pytest.MonkeyPatch) -> None:
+    events = _ending(monkeypatch, "quadpilot: a message", threads=1)
+    with pytest.raises(SystemExit) as stop:
+        _launch.run()
+    assert stop.value.code == "quadpilot: a message" and events == []
