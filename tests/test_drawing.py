@@ -137,7 +137,11 @@ def test_where_it_cannot_fork_the_figures_are_drawn_here(
     assert sorted(path.name for path in tmp_path.iterdir()) == sorted(NAMES)
 
 
-def _slow_time_figure(monkeypatch: pytest.MonkeyPatch, started: Path) -> None:
+@pytest.fixture
+def slow_time_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path]:
+    """time.png made to hang once its temporary file is begun: the file that says it has begun,
+    and the folder to draw into."""
+    started = tmp_path / "started"
     real = quadpilot.plots.MISSION_FIGURES["time.png"]
 
     def slow(drawn: Mission, path: Path) -> Path:
@@ -149,14 +153,13 @@ def _slow_time_figure(monkeypatch: pytest.MonkeyPatch, started: Path) -> None:
         return real(drawn, path)
 
     monkeypatch.setitem(quadpilot.plots.MISSION_FIGURES, "time.png", slow)
+    return started, tmp_path / "out"
 
 
 def test_a_stop_leaves_no_half_written_figure_and_no_process(
-    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    mission: Mission, slow_time_figure: tuple[Path, Path],
 ) -> None:
-    started = tmp_path / "started"
-    _slow_time_figure(monkeypatch, started)
-    folder = tmp_path / "out"
+    started, folder = slow_time_figure
     with FigureProcesses() as figures:
         figures.draw(mission, folder)
         while not started.exists():
@@ -172,11 +175,9 @@ def test_a_stop_leaves_no_half_written_figure_and_no_process(
 
 
 def test_ctrl_c_while_waiting_stops_the_drawing(
-    mission: Mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    mission: Mission, slow_time_figure: tuple[Path, Path],
 ) -> None:
-    started = tmp_path / "started"
-    _slow_time_figure(monkeypatch, started)
-    folder = tmp_path / "out"
+    started, folder = slow_time_figure
 
     def press_ctrl_c() -> None:
         while not started.exists():
