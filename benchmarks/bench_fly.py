@@ -14,13 +14,13 @@ staged output folder made and swapped into place.  Beside ``flight.csv`` it time
 ``np.savetxt`` with ``%.17g``, on the same log, and prints the ratio.  Then the same stages once
 each in a fresh interpreter, as the command pays them: the import of the command line, the first
 flight (numba loading the compiled loop from its cache), the files, the import of the figures'
-module and the figures.  Last, the whole command from the shell, ``python -m quadpilot fly --out DIR
---force``, warm (numba's cache and the modules' bytecode on disk): its wall time (best of the
-repeats, after one untimed run, the two taken in turn) as it is and as issue 17 found it (the code
-base at commit 58a3f3e, checked out in a temporary git worktree; without git, this code base with
-the old writer put back, the figures drawn in the command's own process one after another and no
-``gc.freeze``), and their ratio.  Numbers, never pass/fail: this machine is shared and noisy, so
-each timing is the best of several repeats.
+module and the figures.  Last, the whole command from the shell, ``quadpilot fly --out DIR --force``
+(its console script), warm (numba's cache and the modules' bytecode on disk): its wall time (best
+of the repeats, after one untimed run, the two taken in turn) as it is and as issue 17 found it
+(the code base at commit 58a3f3e, checked out in a temporary git worktree; without git, this code
+base with the old writer put back, the figures drawn in the command's own process one after another
+and no ``gc.freeze``), and their ratio.  Numbers, never pass/fail: this machine is shared and noisy,
+so each timing is the best of several repeats.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from bench_speed import best_of  # benchmarks/, beside this script
+from bench_speed import QUADPILOT, best_of  # benchmarks/, beside this script
 
 import quadpilot.plots
 from quadpilot.drawing import drawing_processes
@@ -275,10 +275,10 @@ def shell_fly_times(repeats: int, scratch: Path, baseline: Path | None
     taken in turn, so that a machine that slows down or speeds up meanwhile slows both."""
     environment = warm_environment()
     old = [sys.executable, "-c", OLD_FLY]
-    if baseline is not None:
+    if baseline is not None:  # (its console script was `python -m quadpilot`'s _launch.main)
         old = [sys.executable, "-m", "quadpilot"]
         environment_old = {**environment, "PYTHONPATH": str(baseline / "src")}
-    commands = [([sys.executable, "-m", "quadpilot"], environment),
+    commands = [(QUADPILOT, environment),
                 (old, environment_old if baseline is not None else environment)]
     best = [math.inf, math.inf]
     for round_ in range(repeats + 1):

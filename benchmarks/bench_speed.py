@@ -155,6 +155,11 @@ def planning_time() -> float:
     return (time.perf_counter() - started) / len(plans) * 1e3
 
 
+# the `quadpilot` console script (quadpilot._launch.run), run by this interpreter: the command as
+# a user types it, whatever this interpreter's scripts folder holds
+QUADPILOT = [sys.executable, "-c", "from quadpilot._launch import run; run()"]
+
+
 def shell_fly_times(cold: bool = True) -> tuple[float | None, float]:
     """Wall time of ``quadpilot fly`` (the default, paper-hurdle) from the shell, empty cache
     then warm; without ``cold``, warm only (the compile cache of the code base, warmed by one
@@ -166,7 +171,7 @@ def shell_fly_times(cold: bool = True) -> tuple[float | None, float]:
         times = []
         for run in range(3 if cold else 2):
             started = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "quadpilot", "fly", "--out",
+            subprocess.run([*QUADPILOT, "fly", "--out",
                             os.path.join(scratch, f"out{run}")], env=env, check=True,
                            capture_output=True)
             times.append(time.perf_counter() - started)

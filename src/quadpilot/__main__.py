@@ -1,5 +1,5 @@
 """``python -m quadpilot`` runs the command line."""
 
-from quadpilot._launch import run
+from quadpilot._launch import main
 
-run()
+main()

@@ -11,13 +11,14 @@ from typing import NoReturn
 
 
 def run() -> NoReturn:
-    """The ``quadpilot`` console script and ``python -m quadpilot``: :func:`main`, then the
-    process ends with its exit code at once.  The command has closed its files and ended its
-    processes by then; what Python would still do is take apart every object of numba, LLVM,
-    scipy and pyarrow, one by one, about 0.1 s after a flight (of a warm ``quadpilot fly``'s
-    2.3 s) that changes nothing.  The exit handlers (``atexit``) run all the same, and where a
-    thread is still running, or the console cannot be flushed (a closed pipe), Python ends the
-    process as usual, and says so."""
+    """The ``quadpilot`` console script: :func:`main`, then the process ends with its exit code
+    at once.  The command has closed its files and ended its processes by then; what Python
+    would still do is take apart every object of numba, LLVM, scipy and pyarrow, one by one,
+    about 60 ms after a flight, which changes nothing.  The exit handlers (``atexit``) run all
+    the same, and where a thread is still running, or the console cannot be flushed (a closed
+    pipe), Python ends the process as usual, and says so.  (``python -m quadpilot`` is
+    :func:`main` alone, ended by Python: a profiler, a tracer or a program that runs the module
+    gets control back.)"""
     try:
         main()
         code = 0
