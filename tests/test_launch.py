@@ -85,12 +85,12 @@ def test_a_program_that_runs_the_module_gets_control_back(tmp_path: Path) -> Non
 
 
 def test_the_commands_exit_code_is_kept(tmp_path: Path) -> None:
-    result = subprocess.run([sys.executable, "-m", "quadpilot", "fly", "no-such-scenario",
-                             "--out", str(tmp_path / "out")],
-                            capture_output=True, text=True, timeout=300, check=False)
+    result = _command(tmp_path, "run", "fly", "no-such-scenario", "--out", str(tmp_path / "out"))
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "no-such-scenario" in result.stderr
     assert not (tmp_path / "out").exists()
+    assert (tmp_path / "exit-handler-ran").exists()
+    assert not (tmp_path / "ended-by-python").exists()
 
 
 class _Ended(Exception):
