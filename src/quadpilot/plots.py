@@ -174,9 +174,9 @@ def plot_step(result: StepResult, path: str | os.PathLike[str]) -> Path:
     return save_figure(figure, path)
 
 
-def _thinned(mission: Mission, points: int = 4000) -> Mission:
-    """The mission with every k-th sample of a long log, for drawing: a line of more points than
-    a figure has pixels only costs time."""
+def thinned_mission(mission: Mission, points: int = 4000) -> Mission:
+    """The mission as its figures draw it: every k-th sample of a long log (a line of more
+    points than a figure has pixels only costs time)."""
     flight = mission.flight
     if len(flight) <= 2 * points - 1:  # every row would be kept
         return mission
@@ -742,11 +742,6 @@ def mission_figure_names(mission: Mission) -> list[str]:
     return names
 
 
-def thinned_mission(mission: Mission) -> Mission:
-    """The mission as its figures draw it: a long log thinned to every k-th sample."""
-    return _thinned(mission)
-
-
 def mission_figures(mission: Mission, folder: str | os.PathLike[str],
                     failures: list[str] | None = None,
                     names: Sequence[str] | None = None) -> list[Path]:
@@ -756,7 +751,7 @@ def mission_figures(mission: Mission, folder: str | os.PathLike[str],
     With ``failures``, a figure that cannot be drawn is told there (``"time.png not drawn:
     RuntimeError: ..."``) and the others are still drawn; without it the error goes up."""
     folder = Path(folder)
-    thin = _thinned(mission)  # once, for every figure
+    thin = thinned_mission(mission)  # once, for every figure
     draws = {**MISSION_FIGURES, "avoidance.png": plot_avoidance, "estimation.png": plot_estimation,
              "estimation_error.png": plot_estimation_error}
     paths = []
@@ -800,6 +795,11 @@ CELLS_FIGURE_MAX_WIDTH_IN = 20.0
 CELL_VALUE_CHARS = 14
 
 
+def histogram_bins(count: int) -> int:
+    """The bins of a sweep's histogram of ``count`` values: one for about five runs, 5 to 30."""
+    return min(30, max(5, count // 5))
+
+
 def _column_values(rows: Sequence[Mapping[str, str]], column: str) -> list[float]:
     return [float(row[column]) for row in rows if row.get(column) not in (None, "")]
 
@@ -836,7 +836,7 @@ def sweep_figures(rows: list[dict[str, str]], folder: Path,
         unit, per_metre = length_unit(values)
         shown = np.asarray(values) * per_metre
         figure, axes = plt.subplots(figsize=(6, 4))
-        axes.hist(shown, bins=min(30, max(5, len(values) // 5)), color="tab:blue",
+        axes.hist(shown, bins=histogram_bins(len(values)), color="tab:blue",
                   edgecolor="white", linewidth=0.6)
         axes.set_xlabel(f"{label} [{unit}]")
         axes.set_ylabel("runs")

@@ -62,7 +62,14 @@ from quadpilot.mission import ESTIMATION_FIELDS, fly, fly_many, track_of
 from quadpilot.plots import CELLS_FIGURE, SWEEP_FIGURES, sweep_figures
 from quadpilot.scenario import BUILT_IN, Scenario, load_scenario
 from quadpilot.sensors import SECTIONS as SENSOR_SECTIONS
-from quadpilot.view import SCENE_FILE, TRACKS_FOLDER, VIEW_FILE, scenario_scene
+from quadpilot.view import (
+    RESULTS_FILE,
+    SCENE_FILE,
+    SWEEP_STAMP,
+    TRACKS_FOLDER,
+    VIEW_FILE,
+    scenario_scene,
+)
 from quadpilot.wind import run_seed
 
 Value = Number | list[Number]
@@ -1048,11 +1055,11 @@ def _run_sweep(sweep: Sweep, scenario: Scenario, fingerprint: str, version: str,
                dask: bool, force: bool, progress: Callable[[SweepProgress], None] | None
                ) -> Path:
     """:func:`run_sweep` once the sweep is read and the cluster (if any) reached."""
-    results_path = folder / "results.csv"
-    stamp_path = folder / "sweep.json"
+    results_path = folder / RESULTS_FILE
+    stamp_path = folder / SWEEP_STAMP
     _prepare_folder(folder)
     if force:
-        for name in ("results.csv", "results.parquet", "sweep.json", "report.md", SCENE_FILE,
+        for name in (RESULTS_FILE, "results.parquet", SWEEP_STAMP, "report.md", SCENE_FILE,
                      VIEW_FILE, *SWEEP_FIGURES):
             (folder / name).unlink(missing_ok=True)
         shutil.rmtree(folder / TRACKS_FOLDER, ignore_errors=True)
@@ -1156,7 +1163,7 @@ def _numbers(rows: Iterable[Mapping[str, str]], column: str) -> np.ndarray:
 
 def _finish(folder: Path, sweep: Sweep, columns: list[str]) -> list[dict[str, str]]:
     """Write the parquet table and the report; return the rows, sorted by run."""
-    rows = read_results(folder / "results.csv")
+    rows = read_results(folder / RESULTS_FILE)
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -438,7 +438,11 @@ STATUS_COLOURS = {"completed": "#2ca02c", "off_track": "#ff7f0e", "time_limit": 
 OTHER_STATUS_COLOUR = "#bbbbbb"
 MAX_SWEEP_TRACKS = 500  # a sweep's replay draws at most this many runs' tracks
 NEVER_FLOWN = ("invalid", "error")  # a sweep's rows of runs that never flew: they keep no track
-TRACKS_FOLDER = "tracks"  # (quadpilot.sweep.TRACKS_FOLDER)
+# what a sweep's output folder holds, named here for quadpilot.sweep too (which writes them, and
+# whose import this module's readers would not pay): its results, its stamp, its runs' tracks
+RESULTS_FILE = "results.csv"
+SWEEP_STAMP = "sweep.json"
+TRACKS_FOLDER = "tracks"
 
 
 def _runs(count: int) -> str:
@@ -472,7 +476,7 @@ def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str
     go = _plotly()
     from plotly.subplots import make_subplots
 
-    from quadpilot.plots import HISTOGRAM_COLUMNS, length_unit
+    from quadpilot.plots import HISTOGRAM_COLUMNS, histogram_bins, length_unit
 
     if not rows:
         raise InputError("the sweep has no results yet: nothing to show")
@@ -523,8 +527,7 @@ def build_sweep_figure(scene: Mapping[str, Any], rows: Sequence[Mapping[str, str
     for panel, (_, values) in enumerate(histograms, start=1):
         if not len(values):
             continue
-        # the bins of the report's histogram (quadpilot.plots.sweep_figures)
-        in_bin, edges = np.histogram(values, bins=min(30, max(5, len(values) // 5)))
+        in_bin, edges = np.histogram(values, bins=histogram_bins(len(values)))  # the report's
         figure.add_trace(go.Bar(
             x=(edges[:-1] + edges[1:]) / 2, y=in_bin, width=np.diff(edges), showlegend=False,
             marker={"color": "#1f77b4", "line": {"color": "white", "width": 0.6}},
@@ -665,10 +668,6 @@ def read_fly_folder(folder: str | os.PathLike[str]
         raise InputError(f"{root / LOG_FILE}: has {last}, but {SUMMARY_FILE} says "
                          f"{simulated:.3g} s were flown: the log is cut short")
     return scene, table, summary
-
-
-RESULTS_FILE = "results.csv"
-SWEEP_STAMP = "sweep.json"
 
 
 def is_sweep_folder(folder: str | os.PathLike[str]) -> bool:
