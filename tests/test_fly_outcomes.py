@@ -199,9 +199,8 @@ def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
 ) -> None:
     """Ctrl-C after the flight, in the middle of writing flight.csv: the log is still written
-    whole, the folder is kept, the figures are skipped, one line, exit 130."""
-    import os
-
+    whole, the folder is kept, the figures being drawn are given up (none half-written), one
+    line, exit 130."""
     (tmp_path / "hop.yaml").write_text(HOP, encoding="utf-8")
     write = qp.Flight.to_csv
 
@@ -209,10 +208,17 @@ def test_ctrl_c_while_the_log_is_written_waits_for_the_log(
         os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C lands while the CSV is being written
         return write(flight, path)
 
+    def drawing(*args: Any, **kwargs: Any) -> None:
+        # still drawing when the command stops (a small mission's figures could otherwise be
+        # done before it, and kept whole)
+        time.sleep(60.0)
+
     monkeypatch.setattr(qp.Flight, "to_csv", interrupted_write)
+    monkeypatch.setattr(quadpilot.plots, "mission_figures", drawing)  # (the drawing's too)
     assert _cli(tmp_path, monkeypatch, "fly", "hop.yaml", "--out", "run") == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "interrupted after the flight (completed)" in err, err
+    assert "not every figure is drawn" in err, err
     assert sorted(path.name for path in (tmp_path / "run").iterdir()) == [
         "flight.csv", "scene.json", "summary.json"]
     rows = (tmp_path / "run" / "flight.csv").read_text().splitlines()
